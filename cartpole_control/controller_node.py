@@ -1,0 +1,101 @@
+"""Base ROS 2 node for a controller: episode resets, measurement in, stamped force out.
+
+A controller is a plain object with ``reset()`` and ``act(measurement) -> force [N]``. This
+node feeds it either the fixation estimate (/cartpole/fixation, the real controllers) or the
+ground-truth joint states (/cartpole/joint_states, the oracle), and publishes each answer on
+/cartpole/force stamped with the stamp of the measurement it answers. It implements the
+controller's side of the reset protocol described in cartpole_sim/protocol.py.
+"""
+from __future__ import annotations
+
+import json
+from typing import Callable
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from cartpole_sim import protocol as proto
+from cartpole_sim.process import run_node
+
+INPUTS = ("fixation", "joint_states")
+
+
+def state_from_joint_states(msg: JointState) -> np.ndarray:
+    """[h, h', theta, theta'] from the sim's JointState (cart_slider, pole_hinge)."""
+    i = msg.name.index(proto.CART_JOINT_NAME)
+    j = msg.name.index(proto.POLE_JOINT_NAME)
+    return np.array([msg.position[i], msg.velocity[i], msg.position[j], msg.velocity[j]])
+
+
+class ControllerNode(Node):
+    def __init__(self, name: str, make_controller: Callable[[Node], object], input_kind: str) -> None:
+        super().__init__(name)
+        if input_kind not in INPUTS:
+            raise ValueError(f"input must be one of {INPUTS}, got {input_kind!r}")
+        self.declare_parameter("stats_path", "")
+        self.controller = make_controller(self)
+        self.episode = 0
+        self.episode_start_ns = -1
+        self.last_answered_ns = -1
+        self.stats = {"resets": 0, "answered": 0, "dropped_before_start": 0, "reset_races": 0,
+                      "answered_per_episode": {}}
+        q = proto.HANDSHAKE_QOS
+        self.pub = self.create_publisher(WrenchStamped, proto.FORCE_TOPIC, q)
+        self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
+        self.create_subscription(DiagnosticArray, proto.EPISODE_TOPIC, self.on_episode, proto.EPISODE_QOS)
+        if input_kind == "fixation":
+            self.create_subscription(PointStamped, proto.FIXATION_TOPIC, self.on_fixation, q)
+        else:
+            self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states, q)
+
+    def on_episode(self, msg: DiagnosticArray) -> None:
+        event = proto.parse_episode_event(msg)
+        if event is None or event["kind"] != proto.START:
+            return
+        start = event["stamp_ns"]
+        if self.last_answered_ns >= start:
+            self.stats["reset_races"] += 1
+            self.get_logger().error(
+                f"episode {event['episode']} start (stamp {start}) arrived after a measurement "
+                f"of that episode was answered")
+        self.controller.reset()
+        self.episode, self.episode_start_ns = event["episode"], start
+        self.stats["resets"] += 1
+        self.stats["answered_per_episode"][str(self.episode)] = 0
+        self.pub_ack.publish(proto.episode_event(proto.ACK, self.episode, start, node=self.get_name()))
+
+    def on_fixation(self, msg: PointStamped) -> None:
+        self.answer(msg.header.stamp, msg.point.x)
+
+    def on_joint_states(self, msg: JointState) -> None:
+        self.answer(msg.header.stamp, state_from_joint_states(msg))
+
+    def answer(self, stamp, measurement) -> None:
+        t = proto.stamp_ns(stamp)
+        if t < self.episode_start_ns or self.episode_start_ns < 0:
+            self.stats["dropped_before_start"] += 1
+            return
+        u = float(self.controller.act(measurement))
+        out = WrenchStamped()
+        out.header.stamp = stamp
+        out.wrench.force.x = u
+        self.pub.publish(out)
+        self.last_answered_ns = t
+        self.stats["answered"] += 1
+        per = self.stats["answered_per_episode"]
+        per[str(self.episode)] = per.get(str(self.episode), 0) + 1
+
+    def on_exit(self) -> None:
+        """Write the reset/answer statistics to ``stats_path`` (used by the tests)."""
+        path = self.get_parameter("stats_path").value
+        if path:
+            with open(path, "w") as f:
+                json.dump(self.stats, f)
+
+
+def run(name: str, make_controller, input_kind: str, args=None) -> int:
+    """Run a ControllerNode process until Ctrl-C or SIGTERM."""
+    return run_node(name, lambda: ControllerNode(name, make_controller, input_kind), args)

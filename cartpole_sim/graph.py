@@ -1,0 +1,153 @@
+"""Start the cartpole graph as separate OS processes, wait for its episodes, stop it.
+
+One sim node, one perception node (when the controller reads /cartpole/fixation) and one
+controller node, each ``python -m <module> --ros-args -p ...``, on the spec's ROS_DOMAIN_ID with
+discovery limited to this host. Every child gets SIGTERM when the parent dies (Linux
+PR_SET_PDEATHSIG), so none outlives the launcher, even one killed with SIGKILL.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+# controller name -> (module, input topic kind)
+CONTROLLERS = {
+    "zero": ("cartpole_control.zero_node", "fixation"),
+    "lqr": ("cartpole_control.lqr_node", "joint_states"),
+}
+SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+class GraphError(RuntimeError):
+    """A node failed or the graph did not finish in time."""
+
+
+@dataclass
+class GraphSpec:
+    controller: str = "lqr"
+    sensor: str = "true"
+    fixation: float = 1.0
+    pole_model: str = "point_mass"
+    episodes: int = 5
+    mode: str = "lockstep"
+    seed: int = 0
+    domain_id: int = 0
+    sim_params: dict = field(default_factory=dict)  # extra sim node parameters
+    controller_params: dict = field(default_factory=dict)
+
+
+def _param(name: str, value) -> list[str]:
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, float):
+        text = repr(value)
+    elif isinstance(value, str):
+        text = "'" + value.replace("'", "''") + "'"  # YAML string: `true` stays a string
+    else:
+        text = str(value)
+    return ["-p", f"{name}:={text}"]
+
+
+def _params(d: dict) -> list[str]:
+    return ["--ros-args", "--log-level", "info"] + [x for k, v in d.items() for x in _param(k, v)]
+
+
+def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
+    """name -> argv of every process in the graph."""
+    if spec.controller not in CONTROLLERS:
+        raise GraphError(f"unknown controller {spec.controller!r}; one of {sorted(CONTROLLERS)}")
+    if spec.sensor not in SENSOR_IMAGES:
+        raise GraphError(f"unknown sensor {spec.sensor!r}; one of {sorted(SENSOR_IMAGES)}")
+    module, input_kind = CONTROLLERS[spec.controller]
+    py = [sys.executable, "-u", "-m"]
+    sim = {"mode": spec.mode, "fixation": float(spec.fixation), "pole_model": spec.pole_model,
+           "episodes": int(spec.episodes), "images": SENSOR_IMAGES[spec.sensor], "seed": int(spec.seed),
+           "summary_path": os.path.join(workdir, "summary.json"), **spec.sim_params}
+    cmds = {"sim": py + ["cartpole_sim.sim_node"] + _params(sim)}
+    if input_kind == "fixation":
+        cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(
+            {"sensor": spec.sensor, "fixation": float(spec.fixation)})
+    ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
+    if spec.controller == "lqr":
+        ctrl["pole_model"] = spec.pole_model
+    cmds["controller"] = py + [module] + _params(ctrl)
+    return cmds
+
+
+def graph_env(domain_id: int) -> dict:
+    env = dict(os.environ)
+    env.update({"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp", "PYTHONUNBUFFERED": "1"})
+    env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def stop(procs: dict[str, subprocess.Popen], grace_s: float = 5.0) -> None:
+    """SIGTERM every live child, then SIGKILL what is left after grace_s."""
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for p in procs.values():
+        try:
+            p.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None) -> dict:
+    """Run the graph to the end of spec.episodes; return the sim's summary.
+
+    The summary gains ``controller_stats`` (resets, answers, races) from the controller. Raises
+    GraphError naming the node if any process exits early or fails, or on timeout.
+    """
+    with tempfile.TemporaryDirectory(prefix="cartpole_graph_") as workdir:
+        cmds = node_commands(spec, workdir)
+        env = graph_env(spec.domain_id)
+        out = log if log is not None else subprocess.DEVNULL
+        procs: dict[str, subprocess.Popen] = {}
+        t0 = time.monotonic()
+        try:
+            for name, argv in cmds.items():
+                procs[name] = subprocess.Popen(argv, env=env, cwd=ROOT, stdin=subprocess.DEVNULL,
+                                               stdout=out, stderr=out, start_new_session=True,
+                                               preexec_fn=_die_with_parent)
+            while True:
+                sim_rc = procs["sim"].poll()
+                if sim_rc is not None:
+                    if sim_rc != 0:
+                        raise GraphError(f"node 'sim' exited with code {sim_rc}")
+                    break
+                for name, p in procs.items():
+                    if name != "sim" and p.poll() is not None:
+                        raise GraphError(f"node {name!r} exited early with code {p.returncode}")
+                if timeout_s is not None and time.monotonic() - t0 > timeout_s:
+                    raise GraphError(f"graph did not finish within {timeout_s} s")
+                time.sleep(0.05)
+        finally:
+            stop(procs)
+        summary_path = os.path.join(workdir, "summary.json")
+        if not os.path.exists(summary_path):
+            raise GraphError("the sim exited without writing its summary")
+        with open(summary_path) as f:
+            summary = json.load(f)
+        stats_path = os.path.join(workdir, "controller_stats.json")
+        if os.path.exists(stats_path):
+            with open(stats_path) as f:
+                summary["controller_stats"] = json.load(f)
+        summary["launch_wall_s"] = time.monotonic() - t0
+        return summary

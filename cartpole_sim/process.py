@@ -1,0 +1,53 @@
+"""How every node process starts and stops: bad parameters exit 2, SIGTERM exits cleanly."""
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+
+class BadParameter(ValueError):
+    """A node parameter outside its allowed values; the process exits with code 2."""
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run_node(name: str, make_node: Callable[[], Node], args=None,
+             until: Callable[[Node], bool] | None = None) -> int:
+    """Create a node and spin it until Ctrl-C, SIGTERM or ``until(node)`` holds.
+
+    Returns the process exit code: 2 if make_node raised ValueError, FileNotFoundError or a
+    ParameterException (bad parameters, missing model), else node.exit_code if it has one, else 0. A node's
+    ``on_exit()`` (if any) runs before it is destroyed.
+    """
+    rclpy.init(args=args)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        node = make_node()
+    except (ValueError, FileNotFoundError, ParameterException) as e:
+        print(f"{name}: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    # One executor for the node's life: rclpy.spin_once(node) would add and remove the node
+    # from the global executor on every call.
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not (until is not None and until(node)):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if hasattr(node, "on_exit"):
+            node.on_exit()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return int(getattr(node, "exit_code", 0))

@@ -1,0 +1,82 @@
+"""The graph's wire protocol: topic names, QoS, stamps and the episode events.
+
+Episode events travel on /cartpole/episode as diagnostic_msgs/DiagnosticArray (a standard
+type, readable with ``ros2 topic echo``) holding one DiagnosticStatus named
+``cartpole/episode`` whose ``message`` is ``start`` or ``end`` and whose key/values carry
+``episode`` (1-based index) and, for ``end``, ``reason`` and ``steps`` (steps survived = reward).
+The header stamp of a ``start`` event is the stamp of the episode's first frame.
+
+Reset protocol (race-free in both modes):
+1. The sim publishes ``start`` with the first frame's stamp s and publishes frame s only
+   once every controller (``wait_for_controllers`` of them) has reset and said so with an
+   ``ack`` event for that episode on /cartpole/episode_ack (same message type). So no
+   measurement of the new episode exists before every controller has reset. If the acks do
+   not come within ``ack_timeout_s`` the sim goes on and counts an unacked start.
+2. A controller resets on ``start`` and answers only measurements stamped >= s; if a
+   ``start`` ever arrives after it answered a measurement stamped >= s, it counts a race.
+3. The sim accepts a force only if its header stamp equals the stamp of the frame it is
+   waiting on (lockstep) or lies within the current episode (realtime), so no command
+   computed in one episode can act in the next: stamps are unique and increase across
+   episodes.
+"""
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+NS = "/cartpole"
+DEPTH_TOPIC = f"{NS}/camera/depth/image_raw"
+COLOR_TOPIC = f"{NS}/camera/color/image_raw"
+CAMERA_INFO_TOPIC = f"{NS}/camera/camera_info"
+JOINT_STATES_TOPIC = f"{NS}/joint_states"
+EPISODE_TOPIC = f"{NS}/episode"
+EPISODE_ACK_TOPIC = f"{NS}/episode_ack"
+FIXATION_TOPIC = f"{NS}/fixation"
+FORCE_TOPIC = f"{NS}/force"
+CLOCK_TOPIC = "/clock"
+
+CAMERA_FRAME = "camera_optical_frame"
+CART_JOINT_NAME, POLE_JOINT_NAME = "cart_slider", "pole_hinge"
+EPISODE_STATUS_NAME = "cartpole/episode"
+START, END, ACK = "start", "end", "ack"
+
+# Reliable, keep_last, volatile on both ends of every handshake topic (see
+# shared notes: a best-effort publisher and a reliable subscriber never connect).
+HANDSHAKE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
+EPISODE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+def to_stamp(stamp_msg, ns: int):
+    stamp_msg.sec, stamp_msg.nanosec = divmod(int(ns), 1_000_000_000)
+    return stamp_msg
+
+
+def stamp_ns(stamp_msg) -> int:
+    return stamp_msg.sec * 1_000_000_000 + stamp_msg.nanosec
+
+
+def episode_event(kind: str, episode: int, stamp: int, **values) -> DiagnosticArray:
+    """A start/end/ack event as a DiagnosticArray; extra values are stored as strings."""
+    msg = DiagnosticArray()
+    to_stamp(msg.header.stamp, stamp)
+    kv = [KeyValue(key="episode", value=str(int(episode)))]
+    kv += [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    msg.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name=EPISODE_STATUS_NAME,
+                                   message=kind, hardware_id="cartpole", values=kv)]
+    return msg
+
+
+def parse_episode_event(msg: DiagnosticArray) -> dict | None:
+    """{'kind', 'episode', 'stamp_ns', other values...} or None if it is not an event."""
+    for status in msg.status:
+        if status.name == EPISODE_STATUS_NAME and status.message in (START, END, ACK):
+            out = {kv.key: kv.value for kv in status.values}
+            out["episode"] = int(out["episode"])
+            out["kind"] = status.message
+            out["stamp_ns"] = stamp_ns(msg.header.stamp)
+            return out
+    return None

@@ -1,0 +1,335 @@
+"""ROS 2 node around cartpole_sim.simulation.Simulation.
+
+Publishes frames (JointState, /clock and, as asked, depth and RGB Images with CameraInfo),
+episode events, and steps on /cartpole/force in one of two modes:
+
+- ``lockstep``: frame k is published, and the sim steps when the force stamped with frame k's
+  stamp arrives. Timeout policy: if no such force arrives within ``lockstep_timeout_s`` of
+  wall time, the sim applies 0 N for that period, counts a timeout and warns.
+- ``realtime``: a 50 Hz wall-clock timer steps the sim holding the latest accepted force
+  (zero-order hold, reset to 0 N at each episode start); a period whose frame got no answer
+  before the next tick counts as late, and so does an answer that arrives after its period.
+
+With ``episodes`` > 0 the node exits after that many episodes, writing a JSON summary to
+``summary_path`` if set. See protocol.py for the reset protocol.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+
+from . import protocol as proto
+from .camera import CameraConfig
+from .episode import MAX_STEPS
+from .model import POLE_MODELS, CartpoleParams, check_fixation
+from .process import run_node
+from .simulation import REJECTED, Simulation
+
+MODES = ("lockstep", "realtime")
+IMAGES = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
+
+
+def camera_info_msg(config: CameraConfig) -> CameraInfo:
+    """CameraInfo of the cropped pinhole image (no distortion)."""
+    K = config.K
+    msg = CameraInfo()
+    msg.header.frame_id = proto.CAMERA_FRAME
+    msg.width, msg.height = config.width, config.height
+    msg.distortion_model = "plumb_bob"
+    msg.d = [0.0] * 5
+    msg.k = K.ravel().tolist()
+    msg.r = np.eye(3).ravel().tolist()
+    msg.p = np.hstack([K, np.zeros((3, 1))]).ravel().tolist()
+    return msg
+
+
+def image_msg(array: np.ndarray, encoding: str) -> Image:
+    msg = Image()
+    msg.header.frame_id = proto.CAMERA_FRAME
+    msg.height, msg.width = array.shape[:2]
+    msg.encoding = encoding
+    msg.is_bigendian = 0
+    msg.step = array.strides[0]
+    msg.data = array.tobytes()
+    return msg
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("cartpole_sim")
+        P = Parameter.Type
+        declared = {
+            "mode": ("lockstep", P.STRING), "fixation": (1.0, P.DOUBLE),
+            "pole_model": ("point_mass", P.STRING), "seed": (0, P.INTEGER),
+            "episodes": (0, P.INTEGER), "images": ("none", P.STRING),
+            "force_limit": (10.0, P.DOUBLE), "absurd_force": (1.0e4, P.DOUBLE),
+            "substeps": (20, P.INTEGER), "lockstep_timeout_s": (1.0, P.DOUBLE),
+            "startup_timeout_s": (60.0, P.DOUBLE), "depth_noise_std": (0.0, P.DOUBLE),
+            "rgb_noise_std": (0.0, P.DOUBLE), "shadows": (False, P.BOOL),
+            "summary_path": ("", P.STRING), "wait_for_controllers": (1, P.INTEGER),
+            "ack_timeout_s": (2.0, P.DOUBLE),
+        }
+        for name, (default, kind) in declared.items():
+            self.declare_parameter(name, default)
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.mode = g("mode")
+        if self.mode not in MODES:
+            raise ValueError(f"parameter mode must be one of {MODES}, got {self.mode!r}")
+        if g("images") not in IMAGES:
+            raise ValueError(f"parameter images must be one of {tuple(IMAGES)}, got {g('images')!r}")
+        if g("pole_model") not in POLE_MODELS:
+            raise ValueError(f"parameter pole_model must be one of {POLE_MODELS}, got {g('pole_model')!r}")
+        params = CartpoleParams(pole_model=g("pole_model"), force_limit_n=g("force_limit"))
+        fixation = check_fixation(g("fixation"), params)
+        camera = CameraConfig(depth_noise_std_m=g("depth_noise_std"), rgb_noise_std=g("rgb_noise_std"),
+                              shadows=g("shadows"))
+        self.sim = Simulation(params, fixation, camera, seed=g("seed"), substeps=g("substeps"),
+                              render=IMAGES[g("images")], absurd_force_n=g("absurd_force"))
+        self.episodes_wanted = g("episodes")
+        self.summary_path = g("summary_path")
+        self.lockstep_timeout_s = g("lockstep_timeout_s")
+        self.startup_timeout_s = g("startup_timeout_s")
+        self.wait_for_controllers = g("wait_for_controllers")
+        self.ack_timeout_s = g("ack_timeout_s")
+        self.tau_ns = int(round(params.control_period_s * 1e9))
+
+        q = proto.HANDSHAKE_QOS
+        self.pub_clock = self.create_publisher(Clock, proto.CLOCK_TOPIC, q)
+        self.pub_joints = self.create_publisher(JointState, proto.JOINT_STATES_TOPIC, q)
+        self.pub_episode = self.create_publisher(DiagnosticArray, proto.EPISODE_TOPIC, proto.EPISODE_QOS)
+        self.pub_depth = self.pub_color = None
+        if "depth" in self.sim.render:
+            self.pub_depth = self.create_publisher(Image, proto.DEPTH_TOPIC, q)
+        if "rgb" in self.sim.render:
+            self.pub_color = self.create_publisher(Image, proto.COLOR_TOPIC, q)
+        self.pub_info = self.create_publisher(CameraInfo, proto.CAMERA_INFO_TOPIC, q)
+        self.create_subscription(WrenchStamped, proto.FORCE_TOPIC, self.on_force, q)
+        self.create_subscription(DiagnosticArray, proto.EPISODE_ACK_TOPIC, self.on_ack, proto.EPISODE_QOS)
+        self.acks: set[str] = set()
+        self.awaiting_acks = False  # between an episode's start event and its first frame
+        self.start_wall = 0.0
+        self.camera_info = camera_info_msg(camera)
+
+        self.now_ns = 0  # sim time of the current frame
+        self.episode_start_ns = 0
+        self.awaiting_ns: int | None = None  # lockstep: stamp of the frame awaiting its force
+        self.frame_wall = 0.0
+        self.held_force = 0.0  # realtime: zero-order hold
+        self.answered_ns = -1  # realtime: stamp of the newest accepted force
+        self.results: list[dict] = []
+        self.stats = {"stale_forces": 0, "lockstep_timeouts": 0, "late_commands": 0,
+                      "unacked_starts": 0}
+        self.done = False
+        self.exit_code = 0
+        self.t_begin = self.t_first_frame = None
+        self.started = False
+        self._last_warn = 0.0
+        self.create_timer(0.05, self.on_watchdog)
+        if self.mode == "realtime":
+            self.rt_timer = self.create_timer(params.control_period_s, self.on_tick)
+            self.rt_timer.cancel()
+        self.t_begin = time.monotonic()
+        self.get_logger().info(
+            f"mode={self.mode} fixation={fixation} pole={params.pole_model} images={g('images')} "
+            f"episodes={self.episodes_wanted or 'unlimited'}; waiting for {self.wait_for_controllers} "
+            f"publisher(s) on {proto.FORCE_TOPIC}")
+
+    # ---- frames and episodes -------------------------------------------------------------
+    def publish_frame(self) -> None:
+        frame = self.sim.observe()
+        stamp = to_time(self.now_ns)
+        self.pub_clock.publish(Clock(clock=stamp))
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = [proto.CART_JOINT_NAME, proto.POLE_JOINT_NAME]
+        js.position = [float(frame.state[0]), float(frame.state[2])]
+        js.velocity = [float(frame.state[1]), float(frame.state[3])]
+        js.effort = [float(self.sim.last_force_n), 0.0]  # force over the last period
+        if frame.depth is not None or frame.rgb is not None:
+            self.camera_info.header.stamp = stamp
+            self.pub_info.publish(self.camera_info)
+        if frame.depth is not None:
+            m = image_msg(frame.depth, "32FC1")
+            m.header.stamp = stamp
+            self.pub_depth.publish(m)
+        if frame.rgb is not None:
+            m = image_msg(frame.rgb, "rgb8")
+            m.header.stamp = stamp
+            self.pub_color.publish(m)
+        self.frame_wall = time.monotonic()
+        if self.mode == "lockstep":
+            self.awaiting_ns = self.now_ns
+        # Joint states last: the true-z perception and the oracle controller answer them.
+        self.pub_joints.publish(js)
+
+    def start_episode(self) -> None:
+        self.sim.start_episode()
+        self.episode_start_ns = self.now_ns
+        self.held_force = 0.0
+        self.acks.clear()
+        self.awaiting_acks = True
+        self.start_wall = time.monotonic()
+        self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.now_ns))
+        # The first frame follows in on_ack (or in on_watchdog after ack_timeout_s).
+
+    def on_ack(self, msg: DiagnosticArray) -> None:
+        event = proto.parse_episode_event(msg)
+        if (event is None or event["kind"] != proto.ACK or not self.awaiting_acks
+                or event["episode"] != self.sim.episode):
+            return
+        self.acks.add(event.get("node", ""))
+        if len(self.acks) >= self.wait_for_controllers:
+            self.awaiting_acks = False
+            self.publish_frame()
+
+    def end_episode(self, reason: str) -> None:
+        steps = self.sim.steps
+        s = self.sim.state
+        self.results.append({"episode": self.sim.episode, "steps": steps, "reason": reason})
+        self.pub_episode.publish(proto.episode_event(
+            proto.END, self.sim.episode, self.now_ns, reason=reason, steps=steps,
+            state=",".join(f"{v:.6g}" for v in s)))
+        self.get_logger().info(f"episode {self.sim.episode}: {steps} steps ({reason})")
+        if self.episodes_wanted and len(self.results) >= self.episodes_wanted:
+            self.finish()
+        else:
+            self.start_episode()
+
+    def advance(self, force: float) -> None:
+        reason = self.sim.step(force)
+        self.warn_if_rejected(force)
+        self.now_ns += self.tau_ns
+        if reason is not None:
+            self.end_episode(reason)
+        else:
+            self.publish_frame()
+
+    # ---- inputs ----------------------------------------------------------------------------
+    def on_force(self, msg: WrenchStamped) -> None:
+        stamp = proto.stamp_ns(msg.header.stamp)
+        if self.done:
+            return
+        if self.mode == "lockstep":
+            if stamp != self.awaiting_ns:
+                self.stats["stale_forces"] += 1
+                return
+            self.awaiting_ns = None
+            self.advance(msg.wrench.force.x)
+        else:
+            if stamp < self.episode_start_ns or stamp <= self.answered_ns:
+                self.stats["stale_forces"] += 1
+                return
+            if stamp < self.now_ns:  # answers a frame whose period has already passed
+                self.stats["late_commands"] += 1
+            self.answered_ns = stamp
+            # Checked (and counted) once on arrival; the held value is valid from then on.
+            self.held_force, _ = self.sim.apply(msg.wrench.force.x)
+            self.warn_if_rejected(msg.wrench.force.x)
+
+    def warn_if_rejected(self, force) -> None:
+        if self.sim.last_verdict != REJECTED:
+            return
+        now = time.monotonic()
+        if now - self._last_warn > 1.0:  # throttled: a broken controller may flood us
+            self.get_logger().warning(
+                f"rejected force {force!r} N (non-finite or above absurd_force); applied 0 N "
+                f"[{self.sim.counters.forces_rejected} rejected so far]")
+            self._last_warn = now
+
+    def on_tick(self) -> None:  # realtime mode
+        if self.done or self.awaiting_acks:  # the clock waits for the controllers' reset
+            return
+        if self.answered_ns != self.now_ns:
+            self.stats["late_commands"] += 1
+        self.advance(self.held_force)
+
+    def on_watchdog(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            n = self.count_publishers(proto.FORCE_TOPIC)
+            if n >= self.wait_for_controllers and self.count_subscribers(proto.EPISODE_TOPIC) >= 1:
+                self.started = True
+                self.t_first_frame = now
+                self.get_logger().info("controller found; starting episodes")
+                self.start_episode()
+                if self.mode == "realtime":
+                    self.rt_timer.reset()
+            elif now - self.t_begin > self.startup_timeout_s:
+                self.get_logger().error(
+                    f"no controller on {proto.FORCE_TOPIC} after {self.startup_timeout_s} s; exiting")
+                self.exit_code = 3
+                self.finish()
+            return
+        if self.awaiting_acks and now - self.start_wall > self.ack_timeout_s:
+            self.stats["unacked_starts"] += 1
+            self.get_logger().warning(
+                f"episode {self.sim.episode}: {len(self.acks)} of {self.wait_for_controllers} "
+                f"controller(s) acknowledged the start within {self.ack_timeout_s} s; going on")
+            self.awaiting_acks = False
+            self.publish_frame()
+        if (self.mode == "lockstep" and self.awaiting_ns is not None
+                and now - self.frame_wall > self.lockstep_timeout_s):
+            self.stats["lockstep_timeouts"] += 1
+            self.get_logger().warning(
+                f"no force for frame {self.awaiting_ns} ns within {self.lockstep_timeout_s} s; applying 0 N")
+            self.awaiting_ns = None
+            self.advance(0.0)
+
+    # ---- summary ---------------------------------------------------------------------------
+    def summary(self) -> dict:
+        wall = (time.monotonic() - self.t_first_frame) if self.t_first_frame else 0.0
+        steps = [r["steps"] for r in self.results]
+        total_steps = int(self.now_ns // self.tau_ns)
+        c = self.sim.counters
+        out = {
+            "mode": self.mode, "fixation": self.sim.fixation_m, "pole_model": self.sim.params.pole_model,
+            "images": sorted(self.sim.render), "episodes": len(steps),
+            "mean_reward": float(np.mean(steps)) if steps else 0.0,
+            "success_rate": float(np.mean([r["reason"] == MAX_STEPS for r in self.results])) if steps else 0.0,
+            "steps": total_steps, "wall_s": wall,
+            "steps_per_s": total_steps / wall if wall > 0 else 0.0,
+            "forces_clamped": c.forces_clamped, "forces_rejected": c.forces_rejected,
+            **self.stats, "results": self.results,
+        }
+        if self.mode == "realtime":
+            out["achieved_rate_hz"] = out["steps_per_s"]
+        return out
+
+    def on_exit(self) -> None:
+        if not self.done:  # interrupted: still say what was run
+            self.finish()
+        self.sim.close()
+
+    def finish(self) -> None:
+        self.done = True
+        if self.mode == "realtime":
+            self.rt_timer.cancel()
+        s = self.summary()
+        if self.summary_path:
+            with open(self.summary_path, "w") as f:
+                json.dump(s, f, indent=1)
+        self.get_logger().info(
+            f"done: {s['episodes']} episodes, mean reward {s['mean_reward']:.1f}, "
+            f"{s['steps_per_s']:.0f} steps/s")
+
+
+def to_time(ns: int) -> Time:
+    return proto.to_stamp(Time(), ns)
+
+
+def main(args=None) -> int:
+    return run_node("cartpole_sim", SimNode, args, until=lambda node: node.done)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

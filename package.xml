@@ -1,0 +1,45 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>visual_cartpole</name>
+  <version>0.1.0</version>
+  <description>
+    A ROS 2 node graph reproducing "How Are Learned Perception-Based Controllers Impacted by the
+    Limits of Robust Control?" (Xu et al., L4DC 2021): a PyBullet cartpole seen by a head-on
+    camera, perception of the fixation depth, and swappable controllers.
+  </description>
+  <maintainer email="dev@example.com">visual_cartpole developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <!-- ROS packages the nodes import or load at run time -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rmw_fastrtps_cpp</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+
+  <!-- Python libraries, by rosdep key (requirements.txt pins the same set for a venv) -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-control-pip</exec_depend>
+  <exec_depend>python3-slycot-pip</exec_depend>
+  <exec_depend>python3-gymnasium-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

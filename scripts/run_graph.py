@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""Run the cartpole graph as separate processes and print its result.
+
+Starts the sim node, the perception node (when the controller reads /cartpole/fixation) and
+a controller node, each its own OS process on its own ROS_DOMAIN_ID with discovery kept on
+this host; waits for the episodes; stops every process. The last stdout line is one JSON
+object: episodes, mean_reward, success_rate, steps, steps_per_s, wall_s and the sim's counters.
+
+Examples:
+  python scripts/run_graph.py --controller lqr --episodes 5
+  python scripts/run_graph.py --controller lqr --sensor depth --fixation 0.8 --episodes 3
+  python scripts/run_graph.py --controller zero --mode realtime --episodes 10
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from cartpole_sim.graph import CONTROLLERS, GraphError, GraphSpec, run_graph  # noqa: E402
+from cartpole_sim.model import POLE_MODELS  # noqa: E402
+
+SENSORS = ("true", "depth", "rgb")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--controller", choices=sorted(CONTROLLERS), default="lqr",
+                    help="zero: 0 N on every fixation; lqr: oracle LQR on the true joint states")
+    ap.add_argument("--sensor", choices=SENSORS, default="true",
+                    help="what perception sees; depth/rgb also make the sim render those images")
+    ap.add_argument("--fixation", type=float, default=1.0, help="fixation height l0 in (0, 1] m")
+    ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass")
+    ap.add_argument("--episodes", type=int, default=5, help="episodes to run (>= 1)")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the initial states")
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID for the graph (default: $ROS_DOMAIN_ID or 0)")
+    ap.add_argument("--timeout", type=float, default=None,
+                    help="give up after this many seconds of wall time (default: none)")
+    ap.add_argument("--quiet", action="store_true", help="hide the nodes' log lines")
+    a = ap.parse_args(argv)
+    if a.episodes < 1:
+        ap.error("--episodes must be >= 1")
+    if not 0.0 < a.fixation <= 1.0:
+        ap.error(f"--fixation must be in (0, 1], got {a.fixation}")
+    domain = a.domain_id if a.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    if not 0 <= domain <= 232:
+        ap.error("--domain-id must be in [0, 232]")
+    spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
+                     pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
+                     domain_id=domain)
+    try:
+        result = run_graph(spec, timeout_s=a.timeout, log=None if a.quiet else sys.stderr)
+    except GraphError as e:
+        print(f"run_graph: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("run_graph: interrupted; all nodes stopped", file=sys.stderr)
+        return 130
+    result.pop("results", None)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

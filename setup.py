@@ -1,0 +1,31 @@
+"""ament_python package: `pip install -e .` in a venv, or `colcon build` on a ROS 2 Jazzy host.
+
+Python dependencies are pinned once, in requirements.txt; package.xml names them by rosdep key.
+"""
+from setuptools import find_packages, setup
+
+PACKAGE = "visual_cartpole"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["cartpole_sim*", "cartpole_perception*", "cartpole_control*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="visual_cartpole developers",
+    description="Perception-based cartpole control vs. the limits of robust control (L4DC 2021), on ROS 2",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "sim_node = cartpole_sim.sim_node:main",
+            "perception_node = cartpole_perception.perception_node:main",
+            "zero_controller = cartpole_control.zero_node:main",
+            "lqr_controller = cartpole_control.lqr_node:main",
+        ],
+    },
+)
