@@ -17,7 +17,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 
-# controller name -> (module, input topic kind)
+# controller name -> (module or path to a .py file, input topic kind)
 CONTROLLERS = {
     "zero": ("cartpole_control.zero_node", "fixation"),
     "lqr": ("cartpole_control.lqr_node", "joint_states"),
@@ -78,7 +78,7 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
     if spec.controller == "lqr":
         ctrl["pole_model"] = spec.pole_model
-    cmds["controller"] = py + [module] + _params(ctrl)
+    cmds["controller"] = (py[:-1] if module.endswith(".py") else py) + [module] + _params(ctrl)
     return cmds
 
 

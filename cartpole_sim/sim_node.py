@@ -127,6 +127,8 @@ class SimNode(Node):
         self.held_force = 0.0  # realtime: zero-order hold
         self.answered_ns = -1  # realtime: stamp of the newest accepted force
         self.results: list[dict] = []
+        self.latencies_s: list[float] = []  # wall time from a frame's publication to its force
+        self.tick_walls: list[float] = []
         self.stats = {"stale_forces": 0, "lockstep_timeouts": 0, "late_commands": 0,
                       "unacked_starts": 0}
         self.done = False
@@ -224,13 +226,14 @@ class SimNode(Node):
                 self.stats["stale_forces"] += 1
                 return
             self.awaiting_ns = None
+            self.latencies_s.append(time.monotonic() - self.frame_wall)
             self.advance(msg.wrench.force.x)
         else:
             if stamp < self.episode_start_ns or stamp <= self.answered_ns:
                 self.stats["stale_forces"] += 1
                 return
-            if stamp < self.now_ns:  # answers a frame whose period has already passed
-                self.stats["late_commands"] += 1
+            if stamp == self.now_ns:
+                self.latencies_s.append(time.monotonic() - self.frame_wall)
             self.answered_ns = stamp
             # Checked (and counted) once on arrival; the held value is valid from then on.
             self.held_force, _ = self.sim.apply(msg.wrench.force.x)
@@ -249,7 +252,8 @@ class SimNode(Node):
     def on_tick(self) -> None:  # realtime mode
         if self.done or self.awaiting_acks:  # the clock waits for the controllers' reset
             return
-        if self.answered_ns != self.now_ns:
+        self.tick_walls.append(time.monotonic())
+        if self.answered_ns != self.now_ns:  # no answer to the last frame within its period
             self.stats["late_commands"] += 1
         self.advance(self.held_force)
 
@@ -301,8 +305,17 @@ class SimNode(Node):
             "forces_clamped": c.forces_clamped, "forces_rejected": c.forces_rejected,
             **self.stats, "results": self.results,
         }
+        if self.latencies_s:
+            lat = np.array(self.latencies_s) * 1e3
+            out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
+                                 "max": float(lat.max())}
         if self.mode == "realtime":
             out["achieved_rate_hz"] = out["steps_per_s"]
+            gaps = np.diff(self.tick_walls)
+            tau = self.tau_ns / 1e9
+            out["tick_period_ms"] = {"p50": float(np.median(gaps) * 1e3) if gaps.size else 0.0,
+                                     "max": float(gaps.max() * 1e3) if gaps.size else 0.0}
+            out["missed_periods"] = int(np.sum(np.maximum(np.round(gaps / tau) - 1, 0)))
         return out
 
     def on_exit(self) -> None:

@@ -62,6 +62,9 @@ def main(argv=None) -> int:
         print("run_graph: interrupted; all nodes stopped", file=sys.stderr)
         return 130
     result.pop("results", None)
+    stats = result.pop("controller_stats", {})
+    result["controller_resets"] = stats.get("resets")
+    result["reset_races"] = stats.get("reset_races")
     print(json.dumps(result))
     return 0
 

@@ -1,0 +1,59 @@
+"""A test-only controller process that misbehaves on purpose, then balances.
+
+Episode 1 only: before answering its first frame it sends a force with a stale stamp; its
+answers to frames 1..6 are NaN, +inf, -inf, 1e9 (all to be rejected), 50 and -50 N (to be
+clamped); frame 8 gets no answer at all (the sim's lockstep timeout must step on). All other
+frames get the oracle LQR's answer.
+"""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+
+from cartpole_control.controller_node import ControllerNode, state_from_joint_states  # noqa: E402
+from cartpole_control.lqr import LqrController  # noqa: E402
+from cartpole_sim import protocol as proto  # noqa: E402
+from cartpole_sim.process import run_node  # noqa: E402
+
+BAD = [float("nan"), float("inf"), float("-inf"), 1e9, 50.0, -50.0]
+SILENT_FRAME = 8
+
+
+class Faulty:
+    def __init__(self):
+        self.lqr = LqrController()
+        self.frame = 0
+        self.episode = 0
+
+    def reset(self):
+        self.frame = 0
+        self.episode += 1
+
+    def act(self, state):
+        self.frame += 1
+        if self.episode == 1 and 1 <= self.frame <= len(BAD):
+            return BAD[self.frame - 1]
+        return self.lqr.act(state)
+
+
+class FaultyNode(ControllerNode):
+    def __init__(self):
+        super().__init__("faulty_controller", lambda node: Faulty(), "joint_states")
+
+    def on_joint_states(self, msg):
+        c = self.controller
+        if c.episode == 1 and c.frame == 0:
+            stale = WrenchStamped()
+            proto.to_stamp(stale.header.stamp, 123)  # no frame ever has this stamp
+            stale.wrench.force.x = 10.0
+            self.pub.publish(stale)
+        if c.episode == 1 and c.frame + 1 == SILENT_FRAME:
+            c.frame += 1  # swallow this frame: no answer
+            return
+        super().on_joint_states(msg)
+
+
+if __name__ == "__main__":
+    sys.exit(run_node("faulty_controller", FaultyNode))

@@ -1,0 +1,183 @@
+"""The graph as real rclpy processes: lockstep, realtime, the reset protocol, bad input."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cartpole_sim import graph
+from cartpole_sim.graph import GraphSpec, graph_env, run_graph
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RUN_GRAPH = os.path.join(ROOT, "scripts", "run_graph.py")
+
+
+def frames_per_episode(result):
+    """Frames (= controller answers) of each episode: one per step survived, plus the frame
+    whose step failed (an episode that reaches 500 steps publishes frames 0..499)."""
+    return {str(r["episode"]): r["steps"] + (r["reason"] != "max_steps") for r in result["results"]}
+
+
+def assert_clean_protocol(result):
+    stats = result["controller_stats"]
+    assert stats["resets"] == result["episodes"]
+    assert stats["reset_races"] == 0 and stats["dropped_before_start"] == 0
+    assert stats["answered_per_episode"] == frames_per_episode(result)
+    assert result["stale_forces"] == 0 and result["lockstep_timeouts"] == 0
+    assert result["unacked_starts"] == 0
+
+
+def test_lockstep_oracle_balances(domain_id):
+    r = run_graph(GraphSpec(controller="lqr", episodes=2, domain_id=domain_id), timeout_s=120)
+    assert r["episodes"] == 2 and r["mean_reward"] == 500.0 and r["success_rate"] == 1.0
+    assert r["steps"] == 1000 and r["steps_per_s"] > 50
+    assert_clean_protocol(r)
+
+
+def test_reset_protocol_over_many_short_episodes_is_deterministic(domain_id):
+    # 0 N: episodes end after ~50 steps, so the loop crosses many boundaries.
+    spec = GraphSpec(controller="zero", episodes=15, seed=7, domain_id=domain_id)
+    a = run_graph(spec, timeout_s=120)
+    assert a["episodes"] == 15 and 20 < a["mean_reward"] < 120 and a["success_rate"] == 0.0
+    assert_clean_protocol(a)
+    spec.domain_id += 50
+    b = run_graph(spec, timeout_s=120)
+    assert a["results"] == b["results"]  # lockstep with a fixed seed is deterministic
+
+
+def test_depth_images_in_the_loop(domain_id):
+    r = run_graph(GraphSpec(controller="lqr", sensor="depth", fixation=0.8, episodes=1,
+                            domain_id=domain_id), timeout_s=120)
+    assert r["images"] == ["depth"] and r["mean_reward"] == 500.0
+    assert_clean_protocol(r)
+
+
+def test_realtime_mode_holds_50_hz(domain_id):
+    r = run_graph(GraphSpec(controller="lqr", mode="realtime", episodes=1, domain_id=domain_id),
+                  timeout_s=120)
+    assert r["mean_reward"] == 500.0
+    assert 45.0 <= r["achieved_rate_hz"] <= 50.5
+    assert r["late_commands"] < 50  # counted and reported; 10% of periods at most on 2 cores
+    assert r["controller_stats"]["reset_races"] == 0
+
+
+def test_bad_forces_are_rejected_or_clamped_and_counted(domain_id, monkeypatch):
+    faulty = os.path.join(ROOT, "test", "faulty_controller.py")
+    monkeypatch.setitem(graph.CONTROLLERS, "faulty", (faulty, "joint_states"))
+    r = run_graph(GraphSpec(controller="faulty", episodes=2, domain_id=domain_id,
+                            sim_params={"lockstep_timeout_s": 0.5}), timeout_s=120)
+    assert r["episodes"] == 2  # the sim kept running
+    assert r["forces_rejected"] == 4  # NaN, +inf, -inf, 1e9
+    assert r["forces_clamped"] == 2  # +-50 N
+    assert r["stale_forces"] == 1  # a stamp that matches no frame
+    assert r["lockstep_timeouts"] == 1  # the unanswered frame: stepped on with 0 N
+
+
+def start_node(module, params, domain_id):
+    argv = [sys.executable, "-m", module, "--ros-args"]
+    for k, v in params.items():
+        argv += ["-p", f"{k}:={v}"]
+    return subprocess.run(argv, env=graph_env(domain_id), cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)
+
+
+@pytest.mark.parametrize("module,params,needle", [
+    ("cartpole_sim.sim_node", {"fixation": 1.5}, "fixation"),
+    ("cartpole_sim.sim_node", {"fixation": 0.0}, "fixation"),
+    ("cartpole_sim.sim_node", {"mode": "fast"}, "mode"),
+    ("cartpole_sim.sim_node", {"images": "thermal"}, "images"),
+    ("cartpole_sim.sim_node", {"fixation": "high"}, "fixation"),
+    ("cartpole_perception.perception_node", {"sensor": "lidar"}, "sensor"),
+    ("cartpole_perception.perception_node", {"sensor": "depth"}, "depth_l0_1.00.pt"),
+    ("cartpole_perception.perception_node", {"fixation": -1.0}, "fixation"),
+])
+def test_bad_parameters_fail_at_start(module, params, needle, domain_id):
+    p = start_node(module, params, domain_id)
+    assert p.returncode == 2, p.stderr
+    assert needle in p.stderr
+
+
+def children_of(pid):
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def cmdline(pid):
+    try:
+        with open(f"/proc/{pid}/cmdline") as f:
+            return f.read().replace("\0", " ")
+    except OSError:
+        return ""
+
+
+def alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def start_long_run(domain_id):
+    p = subprocess.Popen([sys.executable, RUN_GRAPH, "--controller", "lqr", "--episodes", "1000",
+                          "--domain-id", str(domain_id), "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        kids = children_of(p.pid)
+        if len(kids) == 2:
+            return p, kids
+        time.sleep(0.2)
+    p.kill()
+    raise AssertionError("run_graph did not start its nodes")
+
+
+def test_run_graph_stops_everything_when_a_node_dies(domain_id):
+    p, kids = start_long_run(domain_id)
+    time.sleep(4)  # let it run
+    controller = next(k for k in kids if "lqr_node" in cmdline(k))
+    os.kill(controller, signal.SIGKILL)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 1
+    assert "'controller'" in err and "exited early" in err
+    time.sleep(0.5)
+    assert not any(alive(k) for k in kids)
+
+
+def test_run_graph_ctrl_c_stops_everything(domain_id):
+    p, kids = start_long_run(domain_id)
+    time.sleep(4)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130 and "interrupted" in err
+    time.sleep(0.5)
+    assert not any(alive(k) for k in kids)
+
+
+def test_run_graph_prints_json_last(domain_id):
+    p = subprocess.run([sys.executable, RUN_GRAPH, "--controller", "lqr", "--episodes", "1",
+                        "--domain-id", str(domain_id), "--quiet"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    result = json.loads(p.stdout.strip().splitlines()[-1])
+    for key in ("episodes", "mean_reward", "success_rate", "steps", "steps_per_s", "wall_s"):
+        assert key in result
+    assert result["episodes"] == 1 and result["mean_reward"] == 500.0
+
+
+def test_run_graph_refuses_bad_arguments():
+    p = subprocess.run([sys.executable, RUN_GRAPH, "--fixation", "1.2"], capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2 and "fixation" in p.stderr
