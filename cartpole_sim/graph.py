@@ -40,6 +40,9 @@ class GraphSpec:
     mode: str = "lockstep"
     seed: int = 0
     domain_id: int = 0
+    # SCHED_FIFO priority for every node in realtime mode (0: the default scheduler). Needs
+    # root or CAP_SYS_NICE; without it the nodes run under the default scheduler.
+    rt_priority: int = 0
     sim_params: dict = field(default_factory=dict)  # extra sim node parameters
     controller_params: dict = field(default_factory=dict)
 
@@ -90,9 +93,16 @@ def graph_env(domain_id: int) -> dict:
     return env
 
 
-def _die_with_parent() -> None:  # runs in the child between fork and exec
-    PR_SET_PDEATHSIG = 1
-    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+def _child_setup(rt_priority: int):
+    def setup() -> None:  # runs in the child between fork and exec
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if rt_priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
+            except OSError:
+                pass  # not permitted: the sim reports its scheduler in the summary
+    return setup
 
 
 def stop(procs: dict[str, subprocess.Popen], grace_s: float = 5.0) -> None:
@@ -120,12 +130,13 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None) -> dict
         env = graph_env(spec.domain_id)
         out = log if log is not None else subprocess.DEVNULL
         procs: dict[str, subprocess.Popen] = {}
+        setup = _child_setup(spec.rt_priority if spec.mode == "realtime" else 0)
         t0 = time.monotonic()
         try:
             for name, argv in cmds.items():
                 procs[name] = subprocess.Popen(argv, env=env, cwd=ROOT, stdin=subprocess.DEVNULL,
                                                stdout=out, stderr=out, start_new_session=True,
-                                               preexec_fn=_die_with_parent)
+                                               preexec_fn=setup)
             while True:
                 sim_rc = procs["sim"].poll()
                 if sim_rc is not None:

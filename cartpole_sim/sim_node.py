@@ -6,9 +6,10 @@ episode events, and steps on /cartpole/force in one of two modes:
 - ``lockstep``: frame k is published, and the sim steps when the force stamped with frame k's
   stamp arrives. Timeout policy: if no such force arrives within ``lockstep_timeout_s`` of
   wall time, the sim applies 0 N for that period, counts a timeout and warns.
-- ``realtime``: a 50 Hz wall-clock timer steps the sim holding the latest accepted force
-  (zero-order hold, reset to 0 N at each episode start); a period whose frame got no answer
-  before the next tick counts as late, and so does an answer that arrives after its period.
+- ``realtime``: the sim steps every 0.02 s of wall time (deadline-driven: a late wake-up
+  steps every period that has passed), holding the latest accepted force (zero-order hold,
+  reset to 0 N at each episode start). A step whose frame got no answer in time counts as a
+  late command; a step taken more than a period after its deadline as a missed period.
 
 With ``episodes`` > 0 the node exits after that many episodes, writing a JSON summary to
 ``summary_path`` if set. See protocol.py for the reset protocol.
@@ -16,6 +17,7 @@ With ``episodes`` > 0 the node exits after that many episodes, writing a JSON su
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 
@@ -128,9 +130,12 @@ class SimNode(Node):
         self.answered_ns = -1  # realtime: stamp of the newest accepted force
         self.results: list[dict] = []
         self.latencies_s: list[float] = []  # wall time from a frame's publication to its force
-        self.tick_walls: list[float] = []
+        self.lags_s: list[float] = []  # realtime: how late each step was taken [s]
+        self.next_deadline = 0.0  # realtime: wall time of the next step
+        self.episode_wall = 0.0  # wall time of the current episode's first frame
+        self.stepping_wall_s = 0.0  # wall time spent in episodes (not waiting for resets)
         self.stats = {"stale_forces": 0, "lockstep_timeouts": 0, "late_commands": 0,
-                      "unacked_starts": 0}
+                      "missed_periods": 0, "unacked_starts": 0}
         self.done = False
         self.exit_code = 0
         self.t_begin = self.t_first_frame = None
@@ -139,7 +144,6 @@ class SimNode(Node):
         self.create_timer(0.05, self.on_watchdog)
         if self.mode == "realtime":
             self.rt_timer = self.create_timer(params.control_period_s, self.on_tick)
-            self.rt_timer.cancel()
         self.t_begin = time.monotonic()
         self.get_logger().info(
             f"mode={self.mode} fixation={fixation} pole={params.pole_model} images={g('images')} "
@@ -191,10 +195,18 @@ class SimNode(Node):
             return
         self.acks.add(event.get("node", ""))
         if len(self.acks) >= self.wait_for_controllers:
-            self.awaiting_acks = False
-            self.publish_frame()
+            self.first_frame_after_acks()
+
+    def first_frame_after_acks(self) -> None:
+        self.awaiting_acks = False
+        self.episode_wall = time.monotonic()
+        self.publish_frame()
+        if self.mode == "realtime":
+            self.rt_timer.reset()  # phase the timer to this episode's first frame
+            self.next_deadline = time.monotonic() + self.tau_ns / 1e9
 
     def end_episode(self, reason: str) -> None:
+        self.stepping_wall_s += time.monotonic() - self.episode_wall
         steps = self.sim.steps
         s = self.sim.state
         self.results.append({"episode": self.sim.episode, "steps": steps, "reason": reason})
@@ -249,13 +261,24 @@ class SimNode(Node):
                 f"[{self.sim.counters.forces_rejected} rejected so far]")
             self._last_warn = now
 
-    def on_tick(self) -> None:  # realtime mode
-        if self.done or self.awaiting_acks:  # the clock waits for the controllers' reset
+    def on_tick(self) -> None:  # realtime mode: a timer of one period, phased at each episode start
+        if self.done or self.awaiting_acks or not self.started:  # waits for the controllers
             return
-        self.tick_walls.append(time.monotonic())
-        if self.answered_ns != self.now_ns:  # no answer to the last frame within its period
-            self.stats["late_commands"] += 1
-        self.advance(self.held_force)
+        tau = self.tau_ns / 1e9
+        now = time.monotonic()
+        # Deadline-driven: the OS may wake us late (49 ms gaps seen here even for a bare
+        # sleep loop), so every period that has passed is stepped, holding the force, and the
+        # sim keeps 50 Hz on average; a step taken more than a period after its deadline is
+        # a missed period.
+        while not self.done and not self.awaiting_acks and now >= self.next_deadline - tau / 2:
+            lag = max(0.0, now - self.next_deadline)
+            self.lags_s.append(lag)
+            if lag > tau:
+                self.stats["missed_periods"] += 1
+            if self.answered_ns != self.now_ns:  # no answer to the last frame within its period
+                self.stats["late_commands"] += 1
+            self.next_deadline += tau
+            self.advance(self.held_force)
 
     def on_watchdog(self) -> None:
         now = time.monotonic()
@@ -266,8 +289,6 @@ class SimNode(Node):
                 self.t_first_frame = now
                 self.get_logger().info("controller found; starting episodes")
                 self.start_episode()
-                if self.mode == "realtime":
-                    self.rt_timer.reset()
             elif now - self.t_begin > self.startup_timeout_s:
                 self.get_logger().error(
                     f"no controller on {proto.FORCE_TOPIC} after {self.startup_timeout_s} s; exiting")
@@ -279,8 +300,7 @@ class SimNode(Node):
             self.get_logger().warning(
                 f"episode {self.sim.episode}: {len(self.acks)} of {self.wait_for_controllers} "
                 f"controller(s) acknowledged the start within {self.ack_timeout_s} s; going on")
-            self.awaiting_acks = False
-            self.publish_frame()
+            self.first_frame_after_acks()
         if (self.mode == "lockstep" and self.awaiting_ns is not None
                 and now - self.frame_wall > self.lockstep_timeout_s):
             self.stats["lockstep_timeouts"] += 1
@@ -310,12 +330,11 @@ class SimNode(Node):
             out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
                                  "max": float(lat.max())}
         if self.mode == "realtime":
-            out["achieved_rate_hz"] = out["steps_per_s"]
-            gaps = np.diff(self.tick_walls)
-            tau = self.tau_ns / 1e9
-            out["tick_period_ms"] = {"p50": float(np.median(gaps) * 1e3) if gaps.size else 0.0,
-                                     "max": float(gaps.max() * 1e3) if gaps.size else 0.0}
-            out["missed_periods"] = int(np.sum(np.maximum(np.round(gaps / tau) - 1, 0)))
+            out["achieved_rate_hz"] = total_steps / self.stepping_wall_s if self.stepping_wall_s else 0.0
+            out["scheduler"] = "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO else "SCHED_OTHER"
+            lag = np.array(self.lags_s or [0.0]) * 1e3
+            out["step_lag_ms"] = {"p50": float(np.percentile(lag, 50)), "p99": float(np.percentile(lag, 99)),
+                                  "max": float(lag.max())}
         return out
 
     def on_exit(self) -> None:
@@ -325,8 +344,6 @@ class SimNode(Node):
 
     def finish(self) -> None:
         self.done = True
-        if self.mode == "realtime":
-            self.rt_timer.cancel()
         s = self.summary()
         if self.summary_path:
             with open(self.summary_path, "w") as f:

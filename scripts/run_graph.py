@@ -41,6 +41,9 @@ def main(argv=None) -> int:
                     help="ROS_DOMAIN_ID for the graph (default: $ROS_DOMAIN_ID or 0)")
     ap.add_argument("--timeout", type=float, default=None,
                     help="give up after this many seconds of wall time (default: none)")
+    ap.add_argument("--rt-priority", type=int, default=0,
+                    help="realtime mode: SCHED_FIFO priority of the nodes, 0 for the default scheduler "
+                         "(needs root or CAP_SYS_NICE; the result's 'scheduler' says what ran)")
     ap.add_argument("--quiet", action="store_true", help="hide the nodes' log lines")
     a = ap.parse_args(argv)
     if a.episodes < 1:
@@ -52,7 +55,7 @@ def main(argv=None) -> int:
         ap.error("--domain-id must be in [0, 232]")
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
-                     domain_id=domain)
+                     domain_id=domain, rt_priority=a.rt_priority)
     try:
         result = run_graph(spec, timeout_s=a.timeout, log=None if a.quiet else sys.stderr)
     except GraphError as e:
