@@ -24,6 +24,7 @@ CONTROLLERS = {
 }
 SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds.xml")
 
 
 class GraphError(RuntimeError):
@@ -43,6 +44,7 @@ class GraphSpec:
     # SCHED_FIFO priority for every node in realtime mode (0: the default scheduler). Needs
     # root or CAP_SYS_NICE; without it the nodes run under the default scheduler.
     rt_priority: int = 0
+    bag: str | None = None  # record the run into this new bag directory
     sim_params: dict = field(default_factory=dict)  # extra sim node parameters
     controller_params: dict = field(default_factory=dict)
 
@@ -63,6 +65,25 @@ def _params(d: dict) -> list[str]:
     return ["--ros-args", "--log-level", "info"] + [x for k, v in d.items() for x in _param(k, v)]
 
 
+def _yaml_list(items) -> str:
+    return "[" + ",".join(f"'{i}'" for i in items) + "]"
+
+
+def graph_topics(spec: GraphSpec) -> list[str]:
+    """The topics this graph publishes (what its recorder records)."""
+    from . import protocol as proto
+
+    _, input_kind = CONTROLLERS[spec.controller]
+    topics = [proto.CLOCK_TOPIC, proto.JOINT_STATES_TOPIC, proto.EPISODE_TOPIC,
+              proto.EPISODE_ACK_TOPIC, proto.FORCE_TOPIC]
+    if SENSOR_IMAGES[spec.sensor] != "none":
+        topics += [proto.CAMERA_INFO_TOPIC,
+                   proto.DEPTH_TOPIC if spec.sensor == "depth" else proto.COLOR_TOPIC]
+    if input_kind == "fixation":
+        topics.append(proto.FIXATION_TOPIC)
+    return topics
+
+
 def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     """name -> argv of every process in the graph."""
     if spec.controller not in CONTROLLERS:
@@ -74,7 +95,14 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     sim = {"mode": spec.mode, "fixation": float(spec.fixation), "pole_model": spec.pole_model,
            "episodes": int(spec.episodes), "images": SENSOR_IMAGES[spec.sensor], "seed": int(spec.seed),
            "summary_path": os.path.join(workdir, "summary.json"), **spec.sim_params}
-    cmds = {"sim": py + ["cartpole_sim.sim_node"] + _params(sim)}
+    cmds = {}
+    if spec.bag:
+        # Started first; the sim waits for its ack before the first frame.
+        sim["expected_acks"] = 2
+        sim["recorders"] = 1
+        cmds["recorder"] = py + ["cartpole_sim.bags.recorder_node"] + _params(
+            {"bag": os.path.abspath(spec.bag)}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
+    cmds["sim"] = py + ["cartpole_sim.sim_node"] + _params(sim)
     if input_kind == "fixation":
         cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(
             {"sensor": spec.sensor, "fixation": float(spec.fixation)})
@@ -88,7 +116,8 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
 def graph_env(domain_id: int) -> dict:
     env = dict(os.environ)
     env.update({"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp", "PYTHONUNBUFFERED": "1"})
+                "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp", "PYTHONUNBUFFERED": "1",
+                "FASTRTPS_DEFAULT_PROFILES_FILE": FASTDDS_PROFILE})
     env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
     return env
 
@@ -105,8 +134,9 @@ def _child_setup(rt_priority: int):
     return setup
 
 
-def stop(procs: dict[str, subprocess.Popen], grace_s: float = 5.0) -> None:
-    """SIGTERM every live child, then SIGKILL what is left after grace_s."""
+def stop(procs: dict[str, subprocess.Popen], grace_s: float = 20.0) -> None:
+    """SIGTERM every live child, then SIGKILL what is left after grace_s (a recorder needs
+    the time to drain its queue and close its bag)."""
     for p in procs.values():
         if p.poll() is None:
             p.send_signal(signal.SIGTERM)
@@ -150,6 +180,9 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None) -> dict
                     raise GraphError(f"graph did not finish within {timeout_s} s")
                 time.sleep(0.05)
         finally:
+            # The recorder first: it drains what the live nodes have published, then closes.
+            if "recorder" in procs:
+                stop({"recorder": procs["recorder"]})
             stop(procs)
         summary_path = os.path.join(workdir, "summary.json")
         if not os.path.exists(summary_path):

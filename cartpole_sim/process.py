@@ -33,12 +33,13 @@ def _interrupt(signum, frame):
 
 
 def run_node(name: str, make_node: Callable[[], Node], args=None,
-             until: Callable[[Node], bool] | None = None) -> int:
+             until: Callable[[Node], bool] | None = None, executor=None) -> int:
     """Create a node and spin it until Ctrl-C, SIGTERM or ``until(node)`` holds.
 
     Returns the process exit code: 2 if make_node raised ValueError, FileNotFoundError or a
     ParameterException (bad parameters, missing model), else node.exit_code if it has one, else 0. A node's
-    ``on_exit()`` (if any) runs before it is destroyed.
+    ``drain(executor)`` then ``on_exit()`` (if the node has them) run before it is destroyed. ``executor``: an executor class to use
+    instead of make_executor()'s choice.
     """
     rclpy.init(args=args)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -50,7 +51,7 @@ def run_node(name: str, make_node: Callable[[], Node], args=None,
         return 2
     # One executor for the node's life: rclpy.spin_once(node) would add and remove the node
     # from the global executor on every call.
-    executor = make_executor()
+    executor = executor() if executor is not None else make_executor()
     executor.add_node(node)
     try:
         while rclpy.ok() and not (until is not None and until(node)):
@@ -58,6 +59,11 @@ def run_node(name: str, make_node: Callable[[], Node], args=None,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if hasattr(node, "drain"):  # take what is still queued before exiting
+            try:
+                node.drain(executor)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                pass
         if hasattr(node, "on_exit"):
             node.on_exit()
         executor.remove_node(node)

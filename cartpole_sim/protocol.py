@@ -14,6 +14,11 @@ Reset protocol (race-free in both modes):
    not come within ``ack_timeout_s`` the sim goes on and counts an unacked start.
 2. A controller resets on ``start`` and answers only measurements stamped >= s; if a
    ``start`` ever arrives after it answered a measurement stamped >= s, it counts a race.
+Flow control with a recorder (lockstep): a recorder publishes ``progress`` events on the ack
+topic, stamped with the newest frame it has written, every few frames; a sim told to expect
+``recorders`` holds back frame k until the recorder is within ``flow_window`` frames of it,
+so the recorder's queues never overflow and the bag holds every message published.
+
 3. The sim accepts a force only if its header stamp equals the stamp of the frame it is
    waiting on (lockstep) or lies within the current episode (realtime), so no command
    computed in one episode can act in the next: stamps are unique and increase across
@@ -35,14 +40,27 @@ FIXATION_TOPIC = f"{NS}/fixation"
 FORCE_TOPIC = f"{NS}/force"
 CLOCK_TOPIC = "/clock"
 
+# Every topic of the graph and its type (what a recorder records by default).
+TOPIC_TYPES = {
+    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState",
+    DEPTH_TOPIC: "sensor_msgs/msg/Image",
+    COLOR_TOPIC: "sensor_msgs/msg/Image",
+    CAMERA_INFO_TOPIC: "sensor_msgs/msg/CameraInfo",
+    EPISODE_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    EPISODE_ACK_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    FIXATION_TOPIC: "geometry_msgs/msg/PointStamped",
+    FORCE_TOPIC: "geometry_msgs/msg/WrenchStamped",
+}
+
 CAMERA_FRAME = "camera_optical_frame"
 CART_JOINT_NAME, POLE_JOINT_NAME = "cart_slider", "pole_hinge"
 EPISODE_STATUS_NAME = "cartpole/episode"
-START, END, ACK = "start", "end", "ack"
+START, END, ACK, PROGRESS = "start", "end", "ack", "progress"
 
 # Reliable, keep_last, volatile on both ends of every handshake topic (see
 # shared notes: a best-effort publisher and a reliable subscriber never connect).
-HANDSHAKE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+HANDSHAKE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.VOLATILE)
 EPISODE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -73,7 +91,7 @@ def episode_event(kind: str, episode: int, stamp: int, **values) -> DiagnosticAr
 def parse_episode_event(msg: DiagnosticArray) -> dict | None:
     """{'kind', 'episode', 'stamp_ns', other values...} or None if it is not an event."""
     for status in msg.status:
-        if status.name == EPISODE_STATUS_NAME and status.message in (START, END, ACK):
+        if status.name == EPISODE_STATUS_NAME and status.message in (START, END, ACK, PROGRESS):
             out = {kv.key: kv.value for kv in status.values}
             out["episode"] = int(out["episode"])
             out["kind"] = status.message

@@ -25,6 +25,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -79,7 +80,8 @@ class SimNode(Node):
             "startup_timeout_s": (60.0, P.DOUBLE), "depth_noise_std": (0.0, P.DOUBLE),
             "rgb_noise_std": (0.0, P.DOUBLE), "shadows": (False, P.BOOL),
             "summary_path": ("", P.STRING), "wait_for_controllers": (1, P.INTEGER),
-            "ack_timeout_s": (2.0, P.DOUBLE),
+            "expected_acks": (1, P.INTEGER), "ack_timeout_s": (2.0, P.DOUBLE),
+            "recorders": (0, P.INTEGER), "flow_window": (50, P.INTEGER),
         }
         for name, (default, kind) in declared.items():
             self.declare_parameter(name, default)
@@ -103,6 +105,12 @@ class SimNode(Node):
         self.startup_timeout_s = g("startup_timeout_s")
         self.wait_for_controllers = g("wait_for_controllers")
         self.ack_timeout_s = g("ack_timeout_s")
+        self.expected_acks = g("expected_acks")  # controllers and recorders that ack each start
+        self.recorders = g("recorders")  # lockstep flow control: recorders whose progress we await
+        self.flow_window_ns = g("flow_window") * int(round(params.control_period_s * 1e9))
+        self.recorded_ns: dict[str, int] = {}  # recorder name -> newest frame stamp it wrote
+        self.held_frame = False  # a frame held back for a lagging recorder
+        self.held_since = 0.0
         self.tau_ns = int(round(params.control_period_s * 1e9))
 
         q = proto.HANDSHAKE_QOS
@@ -129,13 +137,15 @@ class SimNode(Node):
         self.held_force = 0.0  # realtime: zero-order hold
         self.answered_ns = -1  # realtime: stamp of the newest accepted force
         self.results: list[dict] = []
+        self.published: dict[str, int] = {}  # messages published per topic
         self.latencies_s: list[float] = []  # wall time from a frame's publication to its force
         self.lags_s: list[float] = []  # realtime: how late each step was taken [s]
         self.next_deadline = 0.0  # realtime: wall time of the next step
         self.episode_wall = 0.0  # wall time of the current episode's first frame
         self.stepping_wall_s = 0.0  # wall time spent in episodes (not waiting for resets)
         self.stats = {"stale_forces": 0, "lockstep_timeouts": 0, "late_commands": 0,
-                      "missed_periods": 0, "unacked_starts": 0}
+                      "missed_periods": 0, "unacked_starts": 0, "frames_held_for_recorder": 0,
+                      "recorder_stalls": 0}
         self.done = False
         self.exit_code = 0
         self.t_begin = self.t_first_frame = None
@@ -155,6 +165,7 @@ class SimNode(Node):
         frame = self.sim.observe()
         stamp = to_time(self.now_ns)
         self.pub_clock.publish(Clock(clock=stamp))
+        self.count(proto.CLOCK_TOPIC)
         js = JointState()
         js.header.stamp = stamp
         js.name = [proto.CART_JOINT_NAME, proto.POLE_JOINT_NAME]
@@ -164,19 +175,26 @@ class SimNode(Node):
         if frame.depth is not None or frame.rgb is not None:
             self.camera_info.header.stamp = stamp
             self.pub_info.publish(self.camera_info)
+            self.count(proto.CAMERA_INFO_TOPIC)
         if frame.depth is not None:
             m = image_msg(frame.depth, "32FC1")
             m.header.stamp = stamp
             self.pub_depth.publish(m)
+            self.count(proto.DEPTH_TOPIC)
         if frame.rgb is not None:
             m = image_msg(frame.rgb, "rgb8")
             m.header.stamp = stamp
             self.pub_color.publish(m)
+            self.count(proto.COLOR_TOPIC)
         self.frame_wall = time.monotonic()
         if self.mode == "lockstep":
             self.awaiting_ns = self.now_ns
         # Joint states last: the true-z perception and the oracle controller answer them.
         self.pub_joints.publish(js)
+        self.count(proto.JOINT_STATES_TOPIC)
+
+    def count(self, topic: str) -> None:
+        self.published[topic] = self.published.get(topic, 0) + 1
 
     def start_episode(self) -> None:
         self.sim.start_episode()
@@ -186,15 +204,22 @@ class SimNode(Node):
         self.awaiting_acks = True
         self.start_wall = time.monotonic()
         self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.now_ns))
+        self.count(proto.EPISODE_TOPIC)
         # The first frame follows in on_ack (or in on_watchdog after ack_timeout_s).
 
     def on_ack(self, msg: DiagnosticArray) -> None:
         event = proto.parse_episode_event(msg)
+        if event is not None and event["kind"] == proto.PROGRESS:
+            self.recorded_ns[event.get("node", "")] = event["stamp_ns"]
+            if self.held_frame and self.recorders_caught_up():
+                self.held_frame = False
+                self.publish_frame()
+            return
         if (event is None or event["kind"] != proto.ACK or not self.awaiting_acks
                 or event["episode"] != self.sim.episode):
             return
         self.acks.add(event.get("node", ""))
-        if len(self.acks) >= self.wait_for_controllers:
+        if len(self.acks) >= self.expected_acks:
             self.first_frame_after_acks()
 
     def first_frame_after_acks(self) -> None:
@@ -213,11 +238,19 @@ class SimNode(Node):
         self.pub_episode.publish(proto.episode_event(
             proto.END, self.sim.episode, self.now_ns, reason=reason, steps=steps,
             state=",".join(f"{v:.6g}" for v in s)))
+        self.count(proto.EPISODE_TOPIC)
         self.get_logger().info(f"episode {self.sim.episode}: {steps} steps ({reason})")
         if self.episodes_wanted and len(self.results) >= self.episodes_wanted:
             self.finish()
         else:
             self.start_episode()
+
+    def recorders_caught_up(self) -> bool:
+        # A recorder not heard from yet counts as having written the first frame (stamp 0).
+        newest = [self.recorded_ns.get(name, 0) for name in self.recorded_ns] or [0]
+        if len(newest) < self.recorders:
+            newest.append(0)
+        return min(newest) >= self.now_ns - self.flow_window_ns
 
     def advance(self, force: float) -> None:
         reason = self.sim.step(force)
@@ -225,6 +258,9 @@ class SimNode(Node):
         self.now_ns += self.tau_ns
         if reason is not None:
             self.end_episode(reason)
+        elif self.mode == "lockstep" and self.recorders and not self.recorders_caught_up():
+            self.held_frame, self.held_since = True, time.monotonic()  # on_ack releases it
+            self.stats["frames_held_for_recorder"] += 1
         else:
             self.publish_frame()
 
@@ -298,9 +334,16 @@ class SimNode(Node):
         if self.awaiting_acks and now - self.start_wall > self.ack_timeout_s:
             self.stats["unacked_starts"] += 1
             self.get_logger().warning(
-                f"episode {self.sim.episode}: {len(self.acks)} of {self.wait_for_controllers} "
-                f"controller(s) acknowledged the start within {self.ack_timeout_s} s; going on")
+                f"episode {self.sim.episode}: {len(self.acks)} of {self.expected_acks} "
+                f"node(s) acknowledged the start within {self.ack_timeout_s} s; going on")
             self.first_frame_after_acks()
+        if self.held_frame and now - self.held_since > self.ack_timeout_s:
+            self.stats["recorder_stalls"] += 1
+            self.get_logger().warning(
+                f"recorder silent for {self.ack_timeout_s} s (frame {self.now_ns} ns, recorded "
+                f"{self.recorded_ns}); going on without it")
+            self.held_frame = False
+            self.publish_frame()
         if (self.mode == "lockstep" and self.awaiting_ns is not None
                 and now - self.frame_wall > self.lockstep_timeout_s):
             self.stats["lockstep_timeouts"] += 1
@@ -323,7 +366,7 @@ class SimNode(Node):
             "steps": total_steps, "wall_s": wall,
             "steps_per_s": total_steps / wall if wall > 0 else 0.0,
             "forces_clamped": c.forces_clamped, "forces_rejected": c.forces_rejected,
-            **self.stats, "results": self.results,
+            **self.stats, "published": self.published, "results": self.results,
         }
         if self.latencies_s:
             lat = np.array(self.latencies_s) * 1e3
@@ -340,6 +383,11 @@ class SimNode(Node):
     def on_exit(self) -> None:
         if not self.done:  # interrupted: still say what was run
             self.finish()
+        if self.recorders:
+            # Our writers vanish with the process: first let every reader (the recorder)
+            # acknowledge what it has not yet received.
+            for pub in self.publishers:
+                pub.wait_for_all_acked(Duration(seconds=5.0))
         self.sim.close()
 
     def finish(self) -> None:

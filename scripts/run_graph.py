@@ -10,6 +10,7 @@ Examples:
   python scripts/run_graph.py --controller lqr --episodes 5
   python scripts/run_graph.py --controller lqr --sensor depth --fixation 0.8 --episodes 3
   python scripts/run_graph.py --controller zero --mode realtime --episodes 10
+  python scripts/run_graph.py --controller lqr --sensor depth --episodes 2 --bag bags/depth_run
 """
 from __future__ import annotations
 
@@ -41,6 +42,8 @@ def main(argv=None) -> int:
                     help="ROS_DOMAIN_ID for the graph (default: $ROS_DOMAIN_ID or 0)")
     ap.add_argument("--timeout", type=float, default=None,
                     help="give up after this many seconds of wall time (default: none)")
+    ap.add_argument("--bag", default=None, metavar="DIR",
+                    help="record the run into this new rosbag2 directory (e.g. bags/run1)")
     ap.add_argument("--rt-priority", type=int, default=0,
                     help="realtime mode: SCHED_FIFO priority of the nodes, 0 for the default scheduler "
                          "(needs root or CAP_SYS_NICE; the result's 'scheduler' says what ran)")
@@ -55,7 +58,9 @@ def main(argv=None) -> int:
         ap.error("--domain-id must be in [0, 232]")
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
-                     domain_id=domain, rt_priority=a.rt_priority)
+                     domain_id=domain, rt_priority=a.rt_priority, bag=a.bag)
+    if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
+        ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")
     try:
         result = run_graph(spec, timeout_s=a.timeout, log=None if a.quiet else sys.stderr)
     except GraphError as e:

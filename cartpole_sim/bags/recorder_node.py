@@ -1,0 +1,161 @@
+"""Recorder node: records topics as serialized messages into a rosbag2 MCAP bag.
+
+Parameters: ``bag`` (the bag directory to create), ``topics`` (default: every topic of the
+graph, protocol.TOPIC_TYPES), ``chunk_size`` (bytes), ``compression`` (none | zstd | lz4),
+``ready_timeout_s``. It takes part in the reset protocol: it acknowledges each episode start
+on /cartpole/episode_ack, the first one only once every recorded topic has a publisher (or
+``ready_timeout_s`` has passed), so a sim told to expect its ack never publishes a frame
+before the recorder can hear it; every 10 frames it reports its progress, which a lockstep
+sim uses for flow control (protocol.py). SIGINT and SIGTERM close the bag (summary and
+metadata.yaml); after a SIGKILL, bag_info.py --repair rebuilds it from the completed chunks.
+
+Receive times (MCAP log_time) and publish times (the publisher's source timestamp) are the
+middleware's wall-clock stamps.
+"""
+from __future__ import annotations
+
+import struct
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from .. import protocol as proto
+from ..process import run_node
+from .msgdefs import split_type
+from .writer import INFINITE, BagWriter, qos_dict
+
+PROGRESS_EVERY = 10  # frames between progress events (the sim's flow control)
+# Deep enough to ride out a burst while the bag file is written.
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def _message_class(type_name: str):
+    pkg, kind, name = split_type(type_name)
+    module = __import__(f"{pkg}.{kind}", fromlist=[name])
+    return getattr(module, name)
+
+
+def _duration(d) -> dict:
+    ns = d.nanoseconds
+    if ns >= 0x7FFFFFFFFFFFFFFF or ns < 0:
+        return dict(INFINITE)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def offered_qos(profile) -> dict:
+    """A publisher's QoSProfile in the rosbag2 version 9 metadata form."""
+    def name(policy) -> str:  # HistoryPolicy.KEEP_LAST -> "keep_last", as rosbag2 writes it
+        return policy.name.lower() if hasattr(policy, "name") else "unknown"
+
+    d = qos_dict(history=name(profile.history), depth=profile.depth,
+                 reliability=name(profile.reliability), durability=name(profile.durability),
+                 liveliness=name(profile.liveliness))
+    d["deadline"], d["lifespan"] = _duration(profile.deadline), _duration(profile.lifespan)
+    d["liveliness_lease_duration"] = _duration(profile.liveliness_lease_duration)
+    return d
+
+
+class RecorderNode(Node):
+    def __init__(self) -> None:
+        super().__init__("cartpole_recorder")
+        self.declare_parameter("bag", "")
+        self.declare_parameter("topics", list(proto.TOPIC_TYPES))
+        self.declare_parameter("chunk_size", 1 << 20)
+        self.declare_parameter("compression", "none")
+        self.declare_parameter("ready_timeout_s", 5.0)
+        bag = self.get_parameter("bag").value
+        if not bag:
+            raise ValueError("parameter bag (the bag directory to create) is required")
+        topics = list(self.get_parameter("topics").value)
+        unknown = [t for t in topics if t not in proto.TOPIC_TYPES]
+        if unknown:
+            raise ValueError(f"unknown topics {unknown}; the graph's topics are {list(proto.TOPIC_TYPES)}")
+        self.writer = BagWriter(bag, chunk_size=self.get_parameter("chunk_size").value,
+                                compression=self.get_parameter("compression").value)
+        self.topics = topics
+        self.ready_timeout_s = self.get_parameter("ready_timeout_s").value
+        self.t_start = time.monotonic()
+        self.ready = False
+        for topic in topics:
+            cls = _message_class(proto.TOPIC_TYPES[topic])
+            self.create_subscription(cls, topic, self._callback(topic), RECORD_QOS, raw=True)
+        if proto.EPISODE_TOPIC not in topics:  # still needed for the acks
+            self.create_subscription(DiagnosticArray, proto.EPISODE_TOPIC, self._callback(None),
+                                     RECORD_QOS, raw=True)
+        self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
+        self.pending_start: tuple[int, int] | None = None
+        self.create_timer(0.05, self.check_ready)
+        self.get_logger().info(f"recording {len(topics)} topics into {bag}")
+
+    def _callback(self, topic):
+        def on_message(data: bytes, info: dict) -> None:
+            if topic is not None:
+                self.record(topic, data, info)
+            if topic in (None, proto.EPISODE_TOPIC):
+                self.on_episode(data)
+        return on_message
+
+    def record(self, topic: str, data: bytes, info: dict) -> None:
+        if topic not in self.writer.topics:
+            pubs = self.get_publishers_info_by_topic(topic)
+            qos = [offered_qos(p.qos_profile) for p in pubs]
+            thash = str(pubs[0].topic_type_hash) if pubs else None
+            self.writer.add_topic(topic, proto.TOPIC_TYPES[topic], qos, thash)
+        received = info.get("received_timestamp") or time.time_ns()
+        self.writer.write(topic, data, received, info.get("source_timestamp") or received)
+        if topic == proto.JOINT_STATES_TOPIC and self.writer.counts[topic] % PROGRESS_EVERY == 0:
+            sec, nanosec = struct.unpack_from("<iI", data, 4)  # header.stamp after the CDR header
+            self.pub_ack.publish(proto.episode_event(proto.PROGRESS, 0, sec * 1_000_000_000 + nanosec,
+                                                     node=self.get_name()))
+
+    def on_episode(self, data: bytes) -> None:
+        event = proto.parse_episode_event(deserialize_message(data, DiagnosticArray))
+        if event is not None and event["kind"] == proto.START:
+            self.pending_start = (event["episode"], event["stamp_ns"])
+            self.check_ready()
+
+    def check_ready(self) -> None:
+        if not self.ready:
+            missing = [t for t in self.topics if self.count_publishers(t) == 0]
+            if missing and time.monotonic() - self.t_start < self.ready_timeout_s:
+                return
+            if missing:
+                self.get_logger().warning(f"no publisher yet on {missing}; recording what comes")
+            self.ready = True
+        if self.pending_start is not None:
+            episode, stamp = self.pending_start
+            self.pending_start = None
+            self.pub_ack.publish(proto.episode_event(proto.ACK, episode, stamp, node=self.get_name()))
+
+    def drain(self, executor, quiet_s: float = 0.3, limit_s: float = 10.0) -> None:
+        """Keep taking messages until none has come for quiet_s (at most limit_s)."""
+        if not executor.context.ok():
+            return
+        t_end = time.monotonic() + limit_s
+        last, t_last = -1, time.monotonic()
+        while time.monotonic() < t_end and time.monotonic() - t_last < quiet_s:
+            executor.spin_once(timeout_sec=0.05)
+            n = sum(self.writer.counts.values())
+            if n != last:
+                last, t_last = n, time.monotonic()
+
+    def on_exit(self) -> None:
+        path = self.writer.close()
+        counts = ", ".join(f"{t}: {n}" for t, n in self.writer.counts.items())
+        print(f"cartpole_recorder: closed {path} ({counts})", file=sys.stderr)
+
+
+def main(args=None) -> int:
+    # The SingleThreadedExecutor hands raw callbacks the message info (publish times); the
+    # EventsExecutor of Jazzy does not.
+    return run_node("cartpole_recorder", RecorderNode, args, executor=SingleThreadedExecutor)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
