@@ -47,15 +47,18 @@ class ControllerNode(Node):
         self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
         self.create_subscription(DiagnosticArray, proto.EPISODE_TOPIC, self.on_episode, proto.EPISODE_QOS)
         if input_kind == "fixation":
-            self.create_subscription(PointStamped, proto.FIXATION_TOPIC, self.on_fixation, q)
+            self.input = self.create_subscription(PointStamped, proto.FIXATION_TOPIC, self.on_fixation, q)
         else:
-            self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states, q)
+            self.input = self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states, q)
 
     def on_episode(self, msg: DiagnosticArray) -> None:
         event = proto.parse_episode_event(msg)
         if event is None or event["kind"] != proto.START:
             return
         start = event["stamp_ns"]
+        if (event["episode"], start) == (self.episode, self.episode_start_ns):
+            self.ack(start)  # a repeated start (our ack may have been lost): no second reset
+            return
         if self.last_answered_ns >= start:
             self.stats["reset_races"] += 1
             self.get_logger().error(
@@ -65,7 +68,15 @@ class ControllerNode(Node):
         self.episode, self.episode_start_ns = event["episode"], start
         self.stats["resets"] += 1
         self.stats["answered_per_episode"][str(self.episode)] = 0
-        self.pub_ack.publish(proto.episode_event(proto.ACK, self.episode, start, node=self.get_name()))
+        self.ack(start)
+
+    def ack(self, start: int) -> None:
+        """Acknowledge a start, but only once our input is matched to its publisher: before
+        that, the episode's first measurement could pass us by. The sim repeats the start."""
+        if self.input.get_publisher_count() == 0:
+            return
+        self.pub_ack.publish(proto.episode_event(proto.ACK, self.episode, start, node=self.get_name(),
+                                                 role=proto.CONTROLLER))
 
     def on_fixation(self, msg: PointStamped) -> None:
         self.answer(msg.header.stamp, msg.point.x)

@@ -45,6 +45,8 @@ class GraphSpec:
     # root or CAP_SYS_NICE; without it the nodes run under the default scheduler.
     rt_priority: int = 0
     bag: str | None = None  # record the run into this new bag directory
+    bag_chunk_size: int = 1 << 20
+    images: str | None = None  # none | depth | rgb | both; default: what the sensor needs
     sim_params: dict = field(default_factory=dict)  # extra sim node parameters
     controller_params: dict = field(default_factory=dict)
 
@@ -69,6 +71,10 @@ def _yaml_list(items) -> str:
     return "[" + ",".join(f"'{i}'" for i in items) + "]"
 
 
+def graph_images(spec: GraphSpec) -> str:
+    return spec.images or SENSOR_IMAGES[spec.sensor]
+
+
 def graph_topics(spec: GraphSpec) -> list[str]:
     """The topics this graph publishes (what its recorder records)."""
     from . import protocol as proto
@@ -76,9 +82,13 @@ def graph_topics(spec: GraphSpec) -> list[str]:
     _, input_kind = CONTROLLERS[spec.controller]
     topics = [proto.CLOCK_TOPIC, proto.JOINT_STATES_TOPIC, proto.EPISODE_TOPIC,
               proto.EPISODE_ACK_TOPIC, proto.FORCE_TOPIC]
-    if SENSOR_IMAGES[spec.sensor] != "none":
-        topics += [proto.CAMERA_INFO_TOPIC,
-                   proto.DEPTH_TOPIC if spec.sensor == "depth" else proto.COLOR_TOPIC]
+    images = graph_images(spec)
+    if images != "none":
+        topics.append(proto.CAMERA_INFO_TOPIC)
+    if images in ("depth", "both"):
+        topics.append(proto.DEPTH_TOPIC)
+    if images in ("rgb", "both"):
+        topics.append(proto.COLOR_TOPIC)
     if input_kind == "fixation":
         topics.append(proto.FIXATION_TOPIC)
     return topics
@@ -93,15 +103,15 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     module, input_kind = CONTROLLERS[spec.controller]
     py = [sys.executable, "-u", "-m"]
     sim = {"mode": spec.mode, "fixation": float(spec.fixation), "pole_model": spec.pole_model,
-           "episodes": int(spec.episodes), "images": SENSOR_IMAGES[spec.sensor], "seed": int(spec.seed),
+           "episodes": int(spec.episodes), "images": graph_images(spec), "seed": int(spec.seed),
            "summary_path": os.path.join(workdir, "summary.json"), **spec.sim_params}
+    sim.setdefault("joint_state_subscribers", 1 + bool(spec.bag))  # perception or oracle, recorder
     cmds = {}
     if spec.bag:
         # Started first; the sim waits for its ack before the first frame.
-        sim["expected_acks"] = 2
         sim["recorders"] = 1
         cmds["recorder"] = py + ["cartpole_sim.bags.recorder_node"] + _params(
-            {"bag": os.path.abspath(spec.bag)}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
+            {"bag": os.path.abspath(spec.bag), "chunk_size": int(spec.bag_chunk_size)}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
     cmds["sim"] = py + ["cartpole_sim.sim_node"] + _params(sim)
     if input_kind == "fixation":
         cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(

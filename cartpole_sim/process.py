@@ -11,6 +11,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 
 class BadParameter(ValueError):
@@ -28,21 +29,30 @@ def make_executor():
     return EventsExecutor()
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+class _StopFlag:
+    """Set by SIGINT/SIGTERM. A flag, not an exception: an exception raised inside a callback
+    would lose the message being handled (a recorder would drop it)."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self, signum, frame) -> None:
+        self.signal = signum
 
 
 def run_node(name: str, make_node: Callable[[], Node], args=None,
              until: Callable[[Node], bool] | None = None, executor=None) -> int:
-    """Create a node and spin it until Ctrl-C, SIGTERM or ``until(node)`` holds.
+    """Create a node and spin it until SIGINT (Ctrl-C), SIGTERM or ``until(node)`` holds.
 
     Returns the process exit code: 2 if make_node raised ValueError, FileNotFoundError or a
-    ParameterException (bad parameters, missing model), else node.exit_code if it has one, else 0. A node's
-    ``drain(executor)`` then ``on_exit()`` (if the node has them) run before it is destroyed. ``executor``: an executor class to use
-    instead of make_executor()'s choice.
+    ParameterException (bad parameters, missing model), else node.exit_code if it has one,
+    else 0. The node's ``drain(executor)`` and ``on_exit()``, if it has them, run before it is
+    destroyed. ``executor``: an executor class to use instead of make_executor()'s choice.
     """
-    rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, _interrupt)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = _StopFlag()
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
     try:
         node = make_node()
     except (ValueError, FileNotFoundError, ParameterException) as e:
@@ -54,7 +64,7 @@ def run_node(name: str, make_node: Callable[[], Node], args=None,
     executor = executor() if executor is not None else make_executor()
     executor.add_node(node)
     try:
-        while rclpy.ok() and not (until is not None and until(node)):
+        while rclpy.ok() and stop.signal is None and not (until is not None and until(node)):
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -9,15 +9,19 @@ The header stamp of a ``start`` event is the stamp of the episode's first frame.
 Reset protocol (race-free in both modes):
 1. The sim publishes ``start`` with the first frame's stamp s and publishes frame s only
    once every controller (``wait_for_controllers`` of them) has reset and said so with an
-   ``ack`` event for that episode on /cartpole/episode_ack (same message type). So no
+   ``ack`` event for that episode on /cartpole/episode_ack (same message type, values
+   ``role`` = controller and ``node``), and so has every expected recorder
+   (``recorders``, role = recorder); acks of nodes the sim does not expect change nothing. So no
    measurement of the new episode exists before every controller has reset. If the acks do
    not come within ``ack_timeout_s`` the sim goes on and counts an unacked start.
 2. A controller resets on ``start`` and answers only measurements stamped >= s; if a
    ``start`` ever arrives after it answered a measurement stamped >= s, it counts a race.
-Flow control with a recorder (lockstep): a recorder publishes ``progress`` events on the ack
-topic, stamped with the newest frame it has written, every few frames; a sim told to expect
-``recorders`` holds back frame k until the recorder is within ``flow_window`` frames of it,
-so the recorder's queues never overflow and the bag holds every message published.
+Flow control with a recorder: a recorder publishes ``progress`` events on the ack topic
+(value ``counts``: JSON of messages written per topic) every 10 frames and whenever its
+counts changed in the last 20 ms. A lockstep sim told to expect ``recorders`` holds back a
+frame while a recorder is more than ``flow_window`` frames behind, so the recorder's queues
+never overflow; at the end every sim waits (up to ``ack_timeout_s``) until the recorders
+hold every message it published, since undelivered samples die with its writers.
 
 3. The sim accepts a force only if its header stamp equals the stamp of the frame it is
    waiting on (lockstep) or lies within the current episode (realtime), so no command
@@ -57,6 +61,7 @@ CAMERA_FRAME = "camera_optical_frame"
 CART_JOINT_NAME, POLE_JOINT_NAME = "cart_slider", "pole_hinge"
 EPISODE_STATUS_NAME = "cartpole/episode"
 START, END, ACK, PROGRESS = "start", "end", "ack", "progress"
+CONTROLLER, RECORDER = "controller", "recorder"  # the roles that acknowledge starts
 
 # Reliable, keep_last, volatile on both ends of every handshake topic (see
 # shared notes: a best-effort publisher and a reliable subscriber never connect).

@@ -25,7 +25,6 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -39,6 +38,7 @@ from .process import run_node
 from .simulation import REJECTED, Simulation
 
 MODES = ("lockstep", "realtime")
+START_REPEAT_S = 0.5  # an unacknowledged episode start is published again after this
 IMAGES = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
 
 
@@ -80,8 +80,9 @@ class SimNode(Node):
             "startup_timeout_s": (60.0, P.DOUBLE), "depth_noise_std": (0.0, P.DOUBLE),
             "rgb_noise_std": (0.0, P.DOUBLE), "shadows": (False, P.BOOL),
             "summary_path": ("", P.STRING), "wait_for_controllers": (1, P.INTEGER),
-            "expected_acks": (1, P.INTEGER), "ack_timeout_s": (2.0, P.DOUBLE),
+            "ack_timeout_s": (2.0, P.DOUBLE),
             "recorders": (0, P.INTEGER), "flow_window": (50, P.INTEGER),
+            "joint_state_subscribers": (1, P.INTEGER),
         }
         for name, (default, kind) in declared.items():
             self.declare_parameter(name, default)
@@ -105,10 +106,13 @@ class SimNode(Node):
         self.startup_timeout_s = g("startup_timeout_s")
         self.wait_for_controllers = g("wait_for_controllers")
         self.ack_timeout_s = g("ack_timeout_s")
-        self.expected_acks = g("expected_acks")  # controllers and recorders that ack each start
         self.recorders = g("recorders")  # lockstep flow control: recorders whose progress we await
-        self.flow_window_ns = g("flow_window") * int(round(params.control_period_s * 1e9))
-        self.recorded_ns: dict[str, int] = {}  # recorder name -> newest frame stamp it wrote
+        # the graph is assembled once this many nodes (perception or oracle, recorders) hear us
+        self.joint_state_subscribers = g("joint_state_subscribers")
+        self.flow_window = g("flow_window")  # frames a recorder may lag behind
+        self.recorded: dict[str, dict] = {}  # recorder name -> messages it wrote per topic
+        self.finishing = False  # episodes done; waiting for the recorders to hold everything
+        self.finish_wall = 0.0
         self.held_frame = False  # a frame held back for a lagging recorder
         self.held_since = 0.0
         self.tau_ns = int(round(params.control_period_s * 1e9))
@@ -124,10 +128,11 @@ class SimNode(Node):
             self.pub_color = self.create_publisher(Image, proto.COLOR_TOPIC, q)
         self.pub_info = self.create_publisher(CameraInfo, proto.CAMERA_INFO_TOPIC, q)
         self.create_subscription(WrenchStamped, proto.FORCE_TOPIC, self.on_force, q)
-        self.create_subscription(DiagnosticArray, proto.EPISODE_ACK_TOPIC, self.on_ack, proto.EPISODE_QOS)
+        self.sub_ack = self.create_subscription(DiagnosticArray, proto.EPISODE_ACK_TOPIC, self.on_ack,
+                                                proto.EPISODE_QOS)
         self.acks: set[str] = set()
         self.awaiting_acks = False  # between an episode's start event and its first frame
-        self.start_wall = 0.0
+        self.start_wall = self.start_published_wall = 0.0
         self.camera_info = camera_info_msg(camera)
 
         self.now_ns = 0  # sim time of the current frame
@@ -203,24 +208,40 @@ class SimNode(Node):
         self.acks.clear()
         self.awaiting_acks = True
         self.start_wall = time.monotonic()
-        self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.now_ns))
-        self.count(proto.EPISODE_TOPIC)
+        self.publish_start()
         # The first frame follows in on_ack (or in on_watchdog after ack_timeout_s).
+
+    def publish_start(self) -> None:
+        """(Re)publish the current episode's start; on_watchdog repeats it until acknowledged,
+        in case an event or an ack was published before both ends had matched."""
+        self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.episode_start_ns))
+        self.count(proto.EPISODE_TOPIC)
+        self.start_published_wall = time.monotonic()
 
     def on_ack(self, msg: DiagnosticArray) -> None:
         event = proto.parse_episode_event(msg)
         if event is not None and event["kind"] == proto.PROGRESS:
-            self.recorded_ns[event.get("node", "")] = event["stamp_ns"]
+            self.recorded[event.get("node", "")] = json.loads(event.get("counts", "{}"))
             if self.held_frame and self.recorders_caught_up():
                 self.held_frame = False
                 self.publish_frame()
+            if self.finishing and self.recorders_hold_everything():
+                self.done = True
             return
         if (event is None or event["kind"] != proto.ACK or not self.awaiting_acks
                 or event["episode"] != self.sim.episode):
             return
-        self.acks.add(event.get("node", ""))
-        if len(self.acks) >= self.expected_acks:
+        role = event.get("role", proto.CONTROLLER)
+        if role in (proto.CONTROLLER, proto.RECORDER):
+            self.acks.add((role, event.get("node", "")))
+        if self.all_acked():
             self.first_frame_after_acks()
+
+    def all_acked(self) -> bool:
+        """Every expected controller and recorder has acknowledged the current start."""
+        roles = [role for role, _ in self.acks]
+        return (roles.count(proto.CONTROLLER) >= self.wait_for_controllers
+                and roles.count(proto.RECORDER) >= self.recorders)
 
     def first_frame_after_acks(self) -> None:
         self.awaiting_acks = False
@@ -245,12 +266,17 @@ class SimNode(Node):
         else:
             self.start_episode()
 
+    def recorded_counts(self, topic: str) -> list[int]:
+        """Messages of `topic` each expected recorder has written (0 if not heard from)."""
+        counts = [c.get(topic, 0) for c in self.recorded.values()]
+        return counts + [0] * max(0, self.recorders - len(counts))
+
     def recorders_caught_up(self) -> bool:
-        # A recorder not heard from yet counts as having written the first frame (stamp 0).
-        newest = [self.recorded_ns.get(name, 0) for name in self.recorded_ns] or [0]
-        if len(newest) < self.recorders:
-            newest.append(0)
-        return min(newest) >= self.now_ns - self.flow_window_ns
+        published = self.published.get(proto.JOINT_STATES_TOPIC, 0)
+        return min(self.recorded_counts(proto.JOINT_STATES_TOPIC)) >= published - self.flow_window
+
+    def recorders_hold_everything(self) -> bool:
+        return all(min(self.recorded_counts(t)) >= n for t, n in self.published.items())
 
     def advance(self, force: float) -> None:
         reason = self.sim.step(force)
@@ -267,7 +293,7 @@ class SimNode(Node):
     # ---- inputs ----------------------------------------------------------------------------
     def on_force(self, msg: WrenchStamped) -> None:
         stamp = proto.stamp_ns(msg.header.stamp)
-        if self.done:
+        if self.done or self.finishing:
             return
         if self.mode == "lockstep":
             if stamp != self.awaiting_ns:
@@ -298,7 +324,7 @@ class SimNode(Node):
             self._last_warn = now
 
     def on_tick(self) -> None:  # realtime mode: a timer of one period, phased at each episode start
-        if self.done or self.awaiting_acks or not self.started:  # waits for the controllers
+        if self.done or self.finishing or self.awaiting_acks or not self.started:
             return
         tau = self.tau_ns / 1e9
         now = time.monotonic()
@@ -320,7 +346,11 @@ class SimNode(Node):
         now = time.monotonic()
         if not self.started:
             n = self.count_publishers(proto.FORCE_TOPIC)
-            if n >= self.wait_for_controllers and self.count_subscribers(proto.EPISODE_TOPIC) >= 1:
+            # matched (not just discovered) readers: every controller and recorder hears the start
+            if (n >= self.wait_for_controllers
+                    and self.pub_episode.get_subscription_count() >= self.wait_for_controllers + self.recorders
+                    and self.sub_ack.get_publisher_count() >= self.wait_for_controllers + self.recorders
+                    and self.pub_joints.get_subscription_count() >= self.joint_state_subscribers):
                 self.started = True
                 self.t_first_frame = now
                 self.get_logger().info("controller found; starting episodes")
@@ -331,12 +361,21 @@ class SimNode(Node):
                 self.exit_code = 3
                 self.finish()
             return
-        if self.awaiting_acks and now - self.start_wall > self.ack_timeout_s:
+        # the first start may wait for slow-starting nodes as long as the start-up does
+        ack_timeout = self.startup_timeout_s if self.sim.episode == 1 else self.ack_timeout_s
+        if self.awaiting_acks and now - self.start_published_wall > START_REPEAT_S:
+            self.publish_start()
+        if self.awaiting_acks and now - self.start_wall > ack_timeout:
             self.stats["unacked_starts"] += 1
             self.get_logger().warning(
-                f"episode {self.sim.episode}: {len(self.acks)} of {self.expected_acks} "
-                f"node(s) acknowledged the start within {self.ack_timeout_s} s; going on")
+                f"episode {self.sim.episode}: of {self.wait_for_controllers} controller(s) and "
+                f"{self.recorders} recorder(s) only {sorted(self.acks)} acknowledged the start "
+                f"within {ack_timeout} s; going on")
             self.first_frame_after_acks()
+        if self.finishing and now - self.finish_wall > self.ack_timeout_s:
+            self.get_logger().warning(
+                f"recorder holds {self.recorded} of {self.published} after {self.ack_timeout_s} s; exiting")
+            self.done = True
         if self.held_frame and now - self.held_since > self.ack_timeout_s:
             self.stats["recorder_stalls"] += 1
             self.get_logger().warning(
@@ -383,15 +422,18 @@ class SimNode(Node):
     def on_exit(self) -> None:
         if not self.done:  # interrupted: still say what was run
             self.finish()
-        if self.recorders:
-            # Our writers vanish with the process: first let every reader (the recorder)
-            # acknowledge what it has not yet received.
-            for pub in self.publishers:
-                pub.wait_for_all_acked(Duration(seconds=5.0))
         self.sim.close()
 
     def finish(self) -> None:
+        if self.recorders and not self.finishing and self.exit_code == 0:
+            self.finishing, self.finish_wall = True, time.monotonic()
+            if not self.recorders_hold_everything():
+                self.write_summary()
+                return  # on_ack sets done once the recorders hold everything
         self.done = True
+        self.write_summary()
+
+    def write_summary(self) -> None:
         s = self.summary()
         if self.summary_path:
             with open(self.summary_path, "w") as f:

@@ -44,6 +44,10 @@ def main(argv=None) -> int:
                     help="give up after this many seconds of wall time (default: none)")
     ap.add_argument("--bag", default=None, metavar="DIR",
                     help="record the run into this new rosbag2 directory (e.g. bags/run1)")
+    ap.add_argument("--bag-chunk-size", type=int, default=1 << 20, metavar="BYTES",
+                    help="MCAP chunk size of the recording (what a killed recorder can lose at most)")
+    ap.add_argument("--images", choices=("none", "depth", "rgb", "both"), default=None,
+                    help="images the sim renders and publishes (default: what --sensor needs)")
     ap.add_argument("--rt-priority", type=int, default=0,
                     help="realtime mode: SCHED_FIFO priority of the nodes, 0 for the default scheduler "
                          "(needs root or CAP_SYS_NICE; the result's 'scheduler' says what ran)")
@@ -58,7 +62,8 @@ def main(argv=None) -> int:
         ap.error("--domain-id must be in [0, 232]")
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
-                     domain_id=domain, rt_priority=a.rt_priority, bag=a.bag)
+                     domain_id=domain, rt_priority=a.rt_priority, bag=a.bag,
+                     images=a.images, bag_chunk_size=a.bag_chunk_size)
     if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
         ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")
     try:

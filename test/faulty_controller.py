@@ -12,7 +12,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 
-from cartpole_control.controller_node import ControllerNode, state_from_joint_states  # noqa: E402
+from cartpole_control.controller_node import ControllerNode  # noqa: E402
 from cartpole_control.lqr import LqrController  # noqa: E402
 from cartpole_sim import protocol as proto  # noqa: E402
 from cartpole_sim.process import run_node  # noqa: E402

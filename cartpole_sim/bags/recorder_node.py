@@ -6,7 +6,8 @@ graph, protocol.TOPIC_TYPES), ``chunk_size`` (bytes), ``compression`` (none | zs
 on /cartpole/episode_ack, the first one only once every recorded topic has a publisher (or
 ``ready_timeout_s`` has passed), so a sim told to expect its ack never publishes a frame
 before the recorder can hear it; every 10 frames it reports its progress, which a lockstep
-sim uses for flow control (protocol.py). SIGINT and SIGTERM close the bag (summary and
+sim uses for flow control and, at the end, to know the bag holds all it published
+(protocol.py). SIGINT and SIGTERM close the bag (summary and
 metadata.yaml); after a SIGKILL, bag_info.py --repair rebuilds it from the completed chunks.
 
 Receive times (MCAP log_time) and publish times (the publisher's source timestamp) are the
@@ -14,7 +15,7 @@ middleware's wall-clock stamps.
 """
 from __future__ import annotations
 
-import struct
+import json
 import sys
 import time
 
@@ -68,7 +69,7 @@ class RecorderNode(Node):
         self.declare_parameter("topics", list(proto.TOPIC_TYPES))
         self.declare_parameter("chunk_size", 1 << 20)
         self.declare_parameter("compression", "none")
-        self.declare_parameter("ready_timeout_s", 5.0)
+        self.declare_parameter("ready_timeout_s", 30.0)
         bag = self.get_parameter("bag").value
         if not bag:
             raise ValueError("parameter bag (the bag directory to create) is required")
@@ -82,15 +83,19 @@ class RecorderNode(Node):
         self.ready_timeout_s = self.get_parameter("ready_timeout_s").value
         self.t_start = time.monotonic()
         self.ready = False
+        self.subs = {}
         for topic in topics:
             cls = _message_class(proto.TOPIC_TYPES[topic])
-            self.create_subscription(cls, topic, self._callback(topic), RECORD_QOS, raw=True)
+            self.subs[topic] = self.create_subscription(cls, topic, self._callback(topic), RECORD_QOS, raw=True)
+        self.matched_since: float | None = None
         if proto.EPISODE_TOPIC not in topics:  # still needed for the acks
             self.create_subscription(DiagnosticArray, proto.EPISODE_TOPIC, self._callback(None),
                                      RECORD_QOS, raw=True)
         self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
         self.pending_start: tuple[int, int] | None = None
         self.create_timer(0.05, self.check_ready)
+        self.reported_total = -1
+        self.create_timer(0.02, self.report_progress)  # also when idle: the sim's last frames
         self.get_logger().info(f"recording {len(topics)} topics into {bag}")
 
     def _callback(self, topic):
@@ -110,9 +115,17 @@ class RecorderNode(Node):
         received = info.get("received_timestamp") or time.time_ns()
         self.writer.write(topic, data, received, info.get("source_timestamp") or received)
         if topic == proto.JOINT_STATES_TOPIC and self.writer.counts[topic] % PROGRESS_EVERY == 0:
-            sec, nanosec = struct.unpack_from("<iI", data, 4)  # header.stamp after the CDR header
-            self.pub_ack.publish(proto.episode_event(proto.PROGRESS, 0, sec * 1_000_000_000 + nanosec,
-                                                     node=self.get_name()))
+            self.report_progress()
+
+    def report_progress(self) -> None:
+        """Tell the sim how many messages of each topic are in the bag (its flow control)."""
+        total = sum(self.writer.counts.values())
+        if total == self.reported_total:
+            return
+        self.reported_total = total
+        self.pub_ack.publish(proto.episode_event(
+            proto.PROGRESS, 0, 0, node=self.get_name(), role=proto.RECORDER,
+            counts=json.dumps(self.writer.counts)))
 
     def on_episode(self, data: bytes) -> None:
         event = proto.parse_episode_event(deserialize_message(data, DiagnosticArray))
@@ -122,8 +135,13 @@ class RecorderNode(Node):
 
     def check_ready(self) -> None:
         if not self.ready:
-            missing = [t for t in self.topics if self.count_publishers(t) == 0]
-            if missing and time.monotonic() - self.t_start < self.ready_timeout_s:
+            now = time.monotonic()
+            missing = [t for t, sub in self.subs.items() if sub.get_publisher_count() == 0]
+            if not missing and self.matched_since is None:
+                self.matched_since = now
+            # matched here; give the writers' side of each match a moment to complete too
+            settled = self.matched_since is not None and now - self.matched_since > 0.2
+            if not settled and now - self.t_start < self.ready_timeout_s:
                 return
             if missing:
                 self.get_logger().warning(f"no publisher yet on {missing}; recording what comes")
@@ -131,7 +149,8 @@ class RecorderNode(Node):
         if self.pending_start is not None:
             episode, stamp = self.pending_start
             self.pending_start = None
-            self.pub_ack.publish(proto.episode_event(proto.ACK, episode, stamp, node=self.get_name()))
+            self.pub_ack.publish(proto.episode_event(proto.ACK, episode, stamp, node=self.get_name(),
+                                                     role=proto.RECORDER))
 
     def drain(self, executor, quiet_s: float = 0.3, limit_s: float = 10.0) -> None:
         """Keep taking messages until none has come for quiet_s (at most limit_s)."""
