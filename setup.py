@@ -14,6 +14,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
+    package_data={"cartpole_sim": ["fastdds.xml"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="visual_cartpole developers",
@@ -26,6 +27,7 @@ setup(
             "perception_node = cartpole_perception.perception_node:main",
             "zero_controller = cartpole_control.zero_node:main",
             "lqr_controller = cartpole_control.lqr_node:main",
+            "recorder = cartpole_sim.bags.recorder_node:main",
         ],
     },
 )

@@ -5,7 +5,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-NODES = ("sim_node", "perception_node", "zero_controller", "lqr_controller")
+NODES = ("sim_node", "perception_node", "zero_controller", "lqr_controller", "recorder")
 
 
 def test_setup_installs_ament_marker_package_xml_and_node_executables(tmp_path):
@@ -18,6 +18,7 @@ def test_setup_installs_ament_marker_package_xml_and_node_executables(tmp_path):
     assert (prefix / "share/visual_cartpole/package.xml").is_file()
     for node in NODES:  # where `ros2 run visual_cartpole <node>` looks
         assert os.access(prefix / "lib/visual_cartpole" / node, os.X_OK), node
+    assert list(prefix.glob("lib/python*/site-packages/cartpole_sim/fastdds.xml"))
 
 
 def test_package_xml_is_format_3_ament_python_with_the_ros_deps():
