@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""Theorem 1 lower bound on ||T||_inf for the cartpole's force-to-z map, per fixation height.
+
+For each l0, pole model and discretization (the paper's Euler, and the exact zero-order
+hold that the sim and every sampled controller face), prints the discrete poles and zeros and
+the bound any stabilizing controller must respect. With --json the last line is a JSON list of
+{fixation, pole_model, discretization, poles, zeros, bound} (complex numbers as [re, im]).
+
+Examples:
+  python scripts/limits.py
+  python scripts/limits.py --fixations 1.0 0.9 0.8 0.7 0.6 0.5 --pole-models point_mass uniform_rod
+  python scripts/limits.py --json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from cartpole_control.limits import DISCRETIZATIONS, limits_table  # noqa: E402
+from cartpole_sim.model import POLE_MODELS  # noqa: E402
+
+
+def fmt(values) -> str:
+    out = []
+    for v in values:
+        out.append(f"{v[0]:.4f}{v[1]:+.4f}j" if isinstance(v, list) else f"{v:.4f}")
+    return "[" + ", ".join(out) + "]"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3])
+    ap.add_argument("--pole-models", nargs="+", choices=POLE_MODELS, default=["point_mass"])
+    ap.add_argument("--discretizations", nargs="+", choices=DISCRETIZATIONS, default=list(DISCRETIZATIONS))
+    ap.add_argument("--json", action="store_true", help="end with one JSON line")
+    a = ap.parse_args(argv)
+    bad = [f for f in a.fixations if not 0 < f <= 1.0]
+    if bad:
+        ap.error(f"fixations must be in (0, 1], got {bad}")
+    rows = limits_table(a.fixations, a.pole_models, a.discretizations)
+    print(f"{'l0':>5}  {'pole':<11} {'disc':<5} {'bound':>8}  poles / zeros")
+    for r in rows:
+        print(f"{r['fixation']:>5.2f}  {r['pole_model']:<11} {r['discretization']:<5} {r['bound']:>8.3f}  "
+              f"{fmt(r['poles'])} / {fmt(r['zeros'])}")
+    if a.json:
+        print(json.dumps(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
