@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 from typing import Callable
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.node import Node
@@ -21,13 +20,6 @@ from cartpole_sim import protocol as proto
 from cartpole_sim.process import run_node
 
 INPUTS = ("fixation", "joint_states")
-
-
-def state_from_joint_states(msg: JointState) -> np.ndarray:
-    """[h, h', theta, theta'] from the sim's JointState (cart_slider, pole_hinge)."""
-    i = msg.name.index(proto.CART_JOINT_NAME)
-    j = msg.name.index(proto.POLE_JOINT_NAME)
-    return np.array([msg.position[i], msg.velocity[i], msg.position[j], msg.velocity[j]])
 
 
 class ControllerNode(Node):
@@ -82,7 +74,7 @@ class ControllerNode(Node):
         self.answer(msg.header.stamp, msg.point.x)
 
     def on_joint_states(self, msg: JointState) -> None:
-        self.answer(msg.header.stamp, state_from_joint_states(msg))
+        self.answer(msg.header.stamp, proto.state_from_joint_states(msg))
 
     def answer(self, stamp, measurement) -> None:
         t = proto.stamp_ns(stamp)

@@ -15,7 +15,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from cartpole_control.controller_node import state_from_joint_states
 from cartpole_sim import protocol as proto
 from cartpole_sim.fixation import fixation_depth
 from cartpole_sim.model import check_fixation
@@ -51,7 +50,7 @@ class PerceptionNode(Node):
                                  proto.HANDSHAKE_QOS)
 
     def on_joint_states(self, msg: JointState) -> None:
-        state = state_from_joint_states(msg)
+        state = proto.state_from_joint_states(msg)
         out = PointStamped()
         out.header = msg.header
         out.point.x = fixation_depth(state[0], state[2], self.fixation_m)

@@ -30,6 +30,7 @@ hold every message it published, since undelivered samples die with its writers.
 """
 from __future__ import annotations
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -80,6 +81,14 @@ def to_stamp(stamp_msg, ns: int):
 
 def stamp_ns(stamp_msg) -> int:
     return stamp_msg.sec * 1_000_000_000 + stamp_msg.nanosec
+
+
+def state_from_joint_states(msg) -> np.ndarray:
+    """[h, h', theta, theta'] from the sim's JointState (any object with name, position and
+    velocity: an rclpy message or one decoded from a bag)."""
+    names = list(msg.name)
+    i, j = names.index(CART_JOINT_NAME), names.index(POLE_JOINT_NAME)
+    return np.array([msg.position[i], msg.velocity[i], msg.position[j], msg.velocity[j]])
 
 
 def episode_event(kind: str, episode: int, stamp: int, **values) -> DiagnosticArray:

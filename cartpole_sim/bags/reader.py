@@ -131,7 +131,7 @@ class BagReader:
                     continue
                 values = {kv.key: kv.value for kv in status.values}
                 ep = events.setdefault(int(values["episode"]), {"start_ns": None, "steps": None, "reason": None})
-                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                stamp = proto.stamp_ns(msg.header.stamp)
                 if status.message == proto.START:
                     ep["start_ns"] = stamp
                 elif status.message == proto.END:
@@ -146,11 +146,9 @@ class BagReader:
         u: dict[int, float] = {}
         topics = [proto.JOINT_STATES_TOPIC, proto.FIXATION_TOPIC, proto.FORCE_TOPIC]
         for raw, msg in self.messages(topics):
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = proto.stamp_ns(msg.header.stamp)
             if raw.topic == proto.JOINT_STATES_TOPIC:
-                i = list(msg.name).index(proto.CART_JOINT_NAME)
-                j = list(msg.name).index(proto.POLE_JOINT_NAME)
-                frames[stamp] = np.array([msg.position[i], msg.velocity[i], msg.position[j], msg.velocity[j]])
+                frames[stamp] = proto.state_from_joint_states(msg)
             elif raw.topic == proto.FIXATION_TOPIC:
                 z[stamp] = msg.point.x
             else:
