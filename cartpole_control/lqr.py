@@ -34,13 +34,3 @@ class LqrController:
     def act(self, state) -> float:
         u = -float((self.K @ np.asarray(state, dtype=float))[0])
         return float(np.clip(u, -self.limit, self.limit))
-
-
-class ZeroController:
-    """Always 0 N: the open-loop baseline."""
-
-    def reset(self) -> None:
-        pass
-
-    def act(self, measurement) -> float:
-        return 0.0

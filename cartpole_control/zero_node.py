@@ -2,7 +2,7 @@
 import sys
 
 from .controller_node import run
-from .lqr import ZeroController
+from .zero import ZeroController
 
 
 def main(args=None) -> int:

@@ -17,6 +17,8 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 
+from . import protocol as proto
+
 # controller name -> (module or path to a .py file, input topic kind)
 CONTROLLERS = {
     "zero": ("cartpole_control.zero_node", "fixation"),
@@ -77,8 +79,6 @@ def graph_images(spec: GraphSpec) -> str:
 
 def graph_topics(spec: GraphSpec) -> list[str]:
     """The topics this graph publishes (what its recorder records)."""
-    from . import protocol as proto
-
     _, input_kind = CONTROLLERS[spec.controller]
     topics = [proto.CLOCK_TOPIC, proto.JOINT_STATES_TOPIC, proto.EPISODE_TOPIC,
               proto.EPISODE_ACK_TOPIC, proto.FORCE_TOPIC]

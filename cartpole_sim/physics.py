@@ -57,13 +57,6 @@ class CartpoleWorld:
             p.setJointMotorControl2(self.body, joint, p.VELOCITY_CONTROL, force=0.0,
                                     physicsClientId=c)
 
-    def set_fixation(self, fixation_m: float) -> None:
-        """Rebuild the world with the pole visible up to a new fixation height."""
-        state = self.state()
-        self.fixation_m = check_fixation(fixation_m, self.params)
-        self._build()
-        self.reset(state)
-
     def reset(self, state) -> np.ndarray:
         """Place the cartpole at state [h, h', theta, theta']."""
         h, hd, th, thd = (float(v) for v in state)

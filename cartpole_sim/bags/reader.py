@@ -44,6 +44,7 @@ class RawMessage:
     log_time_ns: int
     publish_time_ns: int
     data: bytes
+    channel_id: int
 
 
 @dataclass
@@ -89,70 +90,71 @@ class BagReader:
                             ch = self.channels[record.channel_id]
                             if want is None or ch.topic in want:
                                 yield RawMessage(ch.topic, self.schemas[ch.schema_id].name,
-                                                 record.log_time, record.publish_time, record.data)
+                                                 record.log_time, record.publish_time, record.data,
+                                                 record.channel_id)
                         elif isinstance(record, Footer):
                             saw_footer = True
                 except (McapError, EOFError, ValueError, KeyError, OSError):
                     pass  # a torn record at the end of a killed writer's file
             self.truncated |= not saw_footer
 
+    def decode(self, raw: RawMessage):
+        """The message of a RawMessage, decoded from its channel's embedded schema."""
+        cid = raw.channel_id
+        if cid not in self._decoders:
+            self._decoders[cid] = DecoderFactory().decoder_for(
+                "cdr", self.schemas[self.channels[cid].schema_id])
+        return self._decoders[cid](raw.data)
+
     def messages(self, topics=None):
         """Yield (RawMessage, decoded message) pairs."""
-        factory = DecoderFactory()
         for raw in self.raw_messages(topics):
-            cid = next(c.id for c in self.channels.values() if c.topic == raw.topic)
-            if cid not in self._decoders:
-                self._decoders[cid] = factory.decoder_for("cdr", self.schemas[self.channels[cid].schema_id])
-            yield raw, self._decoders[cid](raw.data)
+            yield raw, self.decode(raw)
 
     def info(self) -> dict:
         """Topics (type, count), duration [s], episodes, and whether the file was truncated."""
         topics: dict[str, dict] = {}
+        events: dict[int, dict] = {}
         first = last = None
-        for raw in self.raw_messages():
+        for raw in self.raw_messages():  # one pass over the file
+            if raw.topic == proto.EPISODE_TOPIC:
+                _add_episode_event(events, self.decode(raw))
             t = topics.setdefault(raw.topic, {"type": raw.type, "count": 0})
             t["count"] += 1
             first = raw.log_time_ns if first is None else min(first, raw.log_time_ns)
             last = raw.log_time_ns if last is None else max(last, raw.log_time_ns)
         for ch in self.channels.values():  # topics registered but never written
             topics.setdefault(ch.topic, {"type": self.schemas[ch.schema_id].name, "count": 0})
-        episodes = len(self.episode_events()) if proto.EPISODE_TOPIC in topics else 0
         return {"path": self.path, "topics": topics,
                 "duration_s": (last - first) / 1e9 if first is not None else 0.0,
-                "episodes": episodes, "messages": sum(t["count"] for t in topics.values()),
+                "episodes": len(events), "messages": sum(t["count"] for t in topics.values()),
                 "truncated": self.truncated}
 
     def episode_events(self) -> dict[int, dict]:
         """episode index -> {'start_ns', 'steps', 'reason'} from /cartpole/episode."""
         events: dict[int, dict] = {}
         for _, msg in self.messages([proto.EPISODE_TOPIC]):
-            for status in msg.status:
-                if status.name != proto.EPISODE_STATUS_NAME:
-                    continue
-                values = {kv.key: kv.value for kv in status.values}
-                ep = events.setdefault(int(values["episode"]), {"start_ns": None, "steps": None, "reason": None})
-                stamp = proto.stamp_ns(msg.header.stamp)
-                if status.message == proto.START:
-                    ep["start_ns"] = stamp
-                elif status.message == proto.END:
-                    ep["steps"], ep["reason"] = int(values["steps"]), values["reason"]
+            _add_episode_event(events, msg)
         return events
 
     def episodes(self) -> list[Episode]:
         """Per-episode (stamp, state, z, u) arrays aligned on frame stamps."""
-        events = {k: v for k, v in sorted(self.episode_events().items()) if v["start_ns"] is not None}
+        all_events: dict[int, dict] = {}
         frames: dict[int, np.ndarray] = {}
         z: dict[int, float] = {}
         u: dict[int, float] = {}
-        topics = [proto.JOINT_STATES_TOPIC, proto.FIXATION_TOPIC, proto.FORCE_TOPIC]
-        for raw, msg in self.messages(topics):
+        topics = [proto.EPISODE_TOPIC, proto.JOINT_STATES_TOPIC, proto.FIXATION_TOPIC, proto.FORCE_TOPIC]
+        for raw, msg in self.messages(topics):  # one pass over the file
             stamp = proto.stamp_ns(msg.header.stamp)
-            if raw.topic == proto.JOINT_STATES_TOPIC:
+            if raw.topic == proto.EPISODE_TOPIC:
+                _add_episode_event(all_events, msg)
+            elif raw.topic == proto.JOINT_STATES_TOPIC:
                 frames[stamp] = proto.state_from_joint_states(msg)
             elif raw.topic == proto.FIXATION_TOPIC:
                 z[stamp] = msg.point.x
             else:
                 u.setdefault(stamp, msg.wrench.force.x)  # the first answer is the one applied
+        events = {k: v for k, v in sorted(all_events.items()) if v["start_ns"] is not None}
         starts = [v["start_ns"] for v in events.values()]
         stamps = np.array(sorted(frames), dtype=np.int64)
         out = []
@@ -166,6 +168,19 @@ class BagReader:
                 z=np.array([z.get(s, np.nan) for s in sel]),
                 u=np.array([u.get(s, np.nan) for s in sel])))
         return out
+
+
+def _add_episode_event(events: dict[int, dict], msg) -> None:
+    """Fold one decoded /cartpole/episode message into events (a repeated start is one)."""
+    for status in msg.status:
+        if status.name != proto.EPISODE_STATUS_NAME:
+            continue
+        values = {kv.key: kv.value for kv in status.values}
+        ep = events.setdefault(int(values["episode"]), {"start_ns": None, "steps": None, "reason": None})
+        if status.message == proto.START:
+            ep["start_ns"] = proto.stamp_ns(msg.header.stamp)
+        elif status.message == proto.END:
+            ep["steps"], ep["reason"] = int(values["steps"]), values["reason"]
 
 
 def repair(bag_dir: str) -> dict:
