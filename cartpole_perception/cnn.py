@@ -6,7 +6,9 @@ layer: four stride-2 convolutions leave 256 x 8 x 7; an adaptive average pool to
 256 x 2 x 2 = 1024 for any input size, and keeps one architecture for both modalities.
 
 Inputs are normalized by ``preprocess``: depth [m] -> (min(depth, FAR) - CAMERA_DISTANCE) / 1 m,
-with no return (+inf) mapped to FAR; RGB uint8 -> [0, 1]. The output is z [m].
+with no return (+inf) mapped to FAR; RGB uint8 -> [0, 1]. The output is z [m]: the last layer
+predicts (z - z_offset) / z_scale, two buffers set from the training labels (``set_output_scale``)
+and saved with the weights, so the network's own output is of order one.
 """
 from __future__ import annotations
 
@@ -32,10 +34,17 @@ class FixationCNN(nn.Module):
             layers += [nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.ReLU()]
         self.features = nn.Sequential(*layers, nn.AdaptiveAvgPool2d((2, 2)), nn.Flatten())
         self.head = nn.Sequential(nn.Linear(1024, 64), nn.ReLU(), nn.Linear(64, 1))
+        self.register_buffer("z_offset", torch.tensor(0.0))
+        self.register_buffer("z_scale", torch.tensor(1.0))
+
+    def set_output_scale(self, z: np.ndarray) -> None:
+        """Centre and scale the output on training labels z [m]."""
+        self.z_offset.fill_(float(np.mean(z)))
+        self.z_scale.fill_(float(max(np.std(z), 1e-6)))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(N, C, H, W) preprocessed images -> (N,) fixation depths z [m]."""
-        return self.head(self.features(x)).squeeze(-1)
+        return self.z_offset + self.z_scale * self.head(self.features(x)).squeeze(-1)
 
 
 def preprocess(images: np.ndarray, modality: str, camera: CameraConfig = CameraConfig()) -> torch.Tensor:

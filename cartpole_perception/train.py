@@ -1,6 +1,7 @@
 """Train the perception CNN on a generated dataset: MSE on z with Adam, early stopping.
 
-The dataset is split (seeded) into train / validation / test. The best checkpoint by validation
+The dataset is split (seeded) into train / validation / test. The learning rate follows a cosine
+from ``lr`` down to ``lr * final_lr_fraction`` over ``epochs``; the best checkpoint by validation
 loss is kept; the learning curve is saved as PNG. The paper's metric is the RMSE of z on the
 held-out test set normalized by the range of z (Sec. 3.2: 0.03% depth, 0.25% RGB).
 """
@@ -28,6 +29,7 @@ class TrainConfig:
     val_fraction: float = 0.1
     test_fraction: float = 0.1
     patience: int = 10  # epochs without a better validation loss before stopping
+    final_lr_fraction: float = 0.01  # cosine decay of the learning rate to lr * this
     seed: int = 0
 
 
@@ -52,7 +54,10 @@ def train(dataset_dir: str, out_path: str, cfg: TrainConfig = TrainConfig(), pro
     tr, va, te = split(len(y), cfg)
     torch.manual_seed(cfg.seed)
     net = FixationCNN(modality)
+    net.set_output_scale(z[tr])
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.epochs, 1),
+                                                       eta_min=cfg.lr * cfg.final_lr_fraction)
     rng = np.random.default_rng(cfg.seed + 1)
     curve, best, best_state, stale = [], float("inf"), None, 0
     t0 = time.monotonic()
@@ -67,6 +72,7 @@ def train(dataset_dir: str, out_path: str, cfg: TrainConfig = TrainConfig(), pro
             loss.backward()
             opt.step()
             total += loss.item() * len(b)
+        sched.step()
         val = _mse(net, x[va], y[va], 256) if len(va) else total / len(tr)
         curve.append({"epoch": epoch + 1, "train_mse": total / len(tr), "val_mse": val})
         if val < best:

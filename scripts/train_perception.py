@@ -26,6 +26,9 @@ from cartpole_perception.perception_node import model_path  # noqa: E402
 from cartpole_perception.train import TrainConfig, train  # noqa: E402
 
 
+PAPER_BUDGET = {"images": 40000, "max_epochs": 1000}  # Sec. 3.2 and Appendix G
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
@@ -57,6 +60,9 @@ def main(argv=None) -> int:
             with open(meta_path) as f:
                 full = json.load(f)
             full["command"] = " ".join([os.path.basename(sys.executable), "scripts/train_perception.py"] + sys.argv[1:])
+            full["seed"] = a.seed
+            full["paper_budget"] = PAPER_BUDGET
+            full["reduced_budget"] = a.images < PAPER_BUDGET["images"] or a.epochs < PAPER_BUDGET["max_epochs"]
             with open(meta_path, "w") as f:
                 json.dump(full, f, indent=1)
             print(f"{modality} l0={l0}: test nRMSE {meta['test_nrmse_percent']:.3f}% "
