@@ -1,31 +1,51 @@
 """Perception node: turns sim frames into the fixation depth z on /cartpole/fixation.
 
-``sensor`` = ``true`` computes z = h + l0 sin(theta) from the ground-truth joint states, so
-the noise-free case runs through the same graph. ``depth`` and ``rgb`` need a trained CNN
-(cartpole_perception/models/); until one exists for the asked fixation the node refuses to
-start and says so.
+Parameters: ``sensor`` (true | depth | rgb), ``fixation`` (l0 [m], picks the model),
+``model_path`` (optional, overrides cartpole_perception/models/<sensor>_l0_<l0>.pt),
+``stats_path`` (optional: counters written there as JSON at exit).
+
+``true`` computes z = h + l0 sin(theta) from the ground-truth joint states, so the noise-free
+case runs through the same graph. ``depth`` (32FC1 metres) and ``rgb`` (rgb8) run the trained
+CNN on each image and publish z stamped with the image's stamp. An image of the wrong
+encoding or size is rejected: logged (throttled), counted in ``rejected_images``, never a
+crash and never a z. A missing model fails at start with the path and the command that
+trains it (exit code 2).
 """
 from __future__ import annotations
 
-import os
+import json
 import sys
 
+import numpy as np
+import torch
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Image, JointState
 
 from cartpole_sim import protocol as proto
 from cartpole_sim.fixation import fixation_depth
 from cartpole_sim.model import check_fixation
 from cartpole_sim.process import run_node
 
-SENSORS = ("true", "depth", "rgb")
-MODEL_DIR = os.path.join(os.path.dirname(__file__), "models")
+from .estimator import SENSORS, BadImage, FixationEstimator, model_path  # noqa: F401 (model_path re-exported)
+
+ENCODINGS = {"depth": ("32FC1", np.float32, 1), "rgb": ("rgb8", np.uint8, 3)}
 
 
-def model_path(sensor: str, fixation_m: float) -> str:
-    return os.path.join(MODEL_DIR, f"{sensor}_l0_{fixation_m:.2f}.pt")
+def image_array(msg: Image, sensor: str) -> np.ndarray:
+    """The pixels of a sensor_msgs/Image as the estimator expects them (BadImage otherwise)."""
+    encoding, dtype, channels = ENCODINGS[sensor]
+    if msg.encoding != encoding:
+        raise BadImage(f"{sensor} image must have encoding {encoding}, got {msg.encoding!r}")
+    itemsize = np.dtype(dtype).itemsize
+    row = msg.width * channels * itemsize
+    if msg.step != row or len(msg.data) != msg.height * row or msg.is_bigendian:
+        raise BadImage(f"{sensor} image of {msg.width}x{msg.height} needs step {row} and "
+                       f"{msg.height * row} little-endian bytes, got step {msg.step}, "
+                       f"{len(msg.data)} bytes")
+    shape = (msg.height, msg.width) if channels == 1 else (msg.height, msg.width, channels)
+    return np.frombuffer(bytes(msg.data), dtype=dtype).reshape(shape)
 
 
 class PerceptionNode(Node):
@@ -34,27 +54,54 @@ class PerceptionNode(Node):
         # dynamic typing: `-p sensor:=true` arrives as a YAML bool, and means "true" here.
         self.declare_parameter("sensor", "true", ParameterDescriptor(
             dynamic_typing=True, description="true | depth | rgb"))
-        self.declare_parameter("fixation", 1.0)
+        self.declare_parameter("fixation", 1.0, ParameterDescriptor(description="l0 [m]"))
+        self.declare_parameter("model_path", "", ParameterDescriptor(
+            description="CNN checkpoint; default cartpole_perception/models/<sensor>_l0_<l0>.pt"))
+        self.declare_parameter("stats_path", "")
         sensor = self.get_parameter("sensor").value
         self.sensor = "true" if sensor is True else str(sensor)
         if self.sensor not in SENSORS:
             raise ValueError(f"parameter sensor must be one of {SENSORS}, got {self.sensor!r}")
         self.fixation_m = check_fixation(self.get_parameter("fixation").value)
-        if self.sensor != "true":
-            path = model_path(self.sensor, self.fixation_m)
-            raise FileNotFoundError(
-                f"no perception model for sensor={self.sensor} at l0={self.fixation_m}: {path} does "
-                f"not exist. The CNN perception (issue 3) has not landed yet; use sensor:=true.")
+        torch.set_num_threads(1)  # batch-1 inference: one thread is fastest and leaves a core
+        self.estimator = FixationEstimator(self.sensor, self.fixation_m,
+                                           model_file=self.get_parameter("model_path").value or None)
+        self.stats = {"published": 0, "rejected_images": 0}
         self.pub = self.create_publisher(PointStamped, proto.FIXATION_TOPIC, proto.HANDSHAKE_QOS)
-        self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states,
-                                 proto.HANDSHAKE_QOS)
+        if self.sensor == "true":
+            self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states,
+                                     proto.HANDSHAKE_QOS)
+        else:
+            topic = proto.DEPTH_TOPIC if self.sensor == "depth" else proto.COLOR_TOPIC
+            self.create_subscription(Image, topic, self.on_image, proto.HANDSHAKE_QOS)
+
+    def publish(self, header, z: float) -> None:
+        out = PointStamped()
+        out.header = header
+        out.point.x = float(z)
+        self.pub.publish(out)
+        self.stats["published"] += 1
 
     def on_joint_states(self, msg: JointState) -> None:
         state = proto.state_from_joint_states(msg)
-        out = PointStamped()
-        out.header = msg.header
-        out.point.x = fixation_depth(state[0], state[2], self.fixation_m)
-        self.pub.publish(out)
+        self.publish(msg.header, fixation_depth(state[0], state[2], self.fixation_m))
+
+    def on_image(self, msg: Image) -> None:
+        try:
+            z = self.estimator.from_image(image_array(msg, self.sensor))
+        except BadImage as e:
+            self.stats["rejected_images"] += 1
+            self.get_logger().error(f"rejected image ({self.stats['rejected_images']} so far): {e}",
+                                    throttle_duration_sec=1.0)
+            return
+        self.publish(msg.header, z)
+
+    def on_exit(self) -> None:
+        path = self.get_parameter("stats_path").value
+        if path:
+            n = max(self.estimator.inferences, 1)
+            with open(path, "w") as f:
+                json.dump({**self.stats, "infer_ms_mean": 1e3 * self.estimator.infer_s_total / n}, f)
 
 
 def main(args=None) -> int:

@@ -23,8 +23,11 @@ from . import protocol as proto
 CONTROLLERS = {
     "zero": ("cartpole_control.zero_node", "fixation"),
     "lqr": ("cartpole_control.lqr_node", "joint_states"),
+    "hinf": ("cartpole_control.hinf_node", "fixation"),
+    "excitation": ("cartpole_control.excitation_node", "fixation"),
 }
 SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
+IMAGE_KINDS = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds.xml")
 
@@ -105,7 +108,13 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     sim = {"mode": spec.mode, "fixation": float(spec.fixation), "pole_model": spec.pole_model,
            "episodes": int(spec.episodes), "images": graph_images(spec), "seed": int(spec.seed),
            "summary_path": os.path.join(workdir, "summary.json"), **spec.sim_params}
-    sim.setdefault("joint_state_subscribers", 1 + bool(spec.bag))  # perception or oracle, recorder
+    # the first frame waits until its readers are matched: perception on true z or the oracle
+    # read joint states, perception on images reads the image topic; the recorder reads all
+    reads_joints = input_kind == "joint_states" or spec.sensor == "true"
+    sim.setdefault("joint_state_subscribers", int(reads_joints) + bool(spec.bag))
+    for kind, param in (("depth", "depth_subscribers"), ("rgb", "color_subscribers")):
+        if kind in IMAGE_KINDS[graph_images(spec)]:
+            sim.setdefault(param, int(input_kind == "fixation" and spec.sensor == kind) + bool(spec.bag))
     cmds = {}
     if spec.bag:
         # Started first; the sim waits for its ack before the first frame.
@@ -119,6 +128,11 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
     if spec.controller == "lqr":
         ctrl["pole_model"] = spec.pole_model
+    if spec.controller == "hinf":
+        ctrl.setdefault("sensor", spec.sensor)
+        ctrl.setdefault("fixation", float(spec.fixation))
+    if spec.controller == "excitation":
+        ctrl.setdefault("seed", int(spec.seed))
     cmds["controller"] = (py[:-1] if module.endswith(".py") else py) + [module] + _params(ctrl)
     return cmds
 

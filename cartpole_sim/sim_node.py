@@ -82,7 +82,8 @@ class SimNode(Node):
             "summary_path": ("", P.STRING), "wait_for_controllers": (1, P.INTEGER),
             "ack_timeout_s": (2.0, P.DOUBLE),
             "recorders": (0, P.INTEGER), "flow_window": (50, P.INTEGER),
-            "joint_state_subscribers": (1, P.INTEGER),
+            "joint_state_subscribers": (1, P.INTEGER), "depth_subscribers": (0, P.INTEGER),
+            "color_subscribers": (0, P.INTEGER),
         }
         for name, (default, kind) in declared.items():
             self.declare_parameter(name, default)
@@ -109,6 +110,7 @@ class SimNode(Node):
         self.recorders = g("recorders")  # lockstep flow control: recorders whose progress we await
         # the graph is assembled once this many nodes (perception or oracle, recorders) hear us
         self.joint_state_subscribers = g("joint_state_subscribers")
+        self.image_subscribers = {"depth": g("depth_subscribers"), "rgb": g("color_subscribers")}
         self.flow_window = g("flow_window")  # frames a recorder may lag behind
         self.recorded: dict[str, dict] = {}  # recorder name -> messages it wrote per topic
         self.finishing = False  # episodes done; waiting for the recorders to hold everything
@@ -350,7 +352,9 @@ class SimNode(Node):
             if (n >= self.wait_for_controllers
                     and self.pub_episode.get_subscription_count() >= self.wait_for_controllers + self.recorders
                     and self.sub_ack.get_publisher_count() >= self.wait_for_controllers + self.recorders
-                    and self.pub_joints.get_subscription_count() >= self.joint_state_subscribers):
+                    and self.pub_joints.get_subscription_count() >= self.joint_state_subscribers
+                    and all(p.get_subscription_count() >= self.image_subscribers[k]
+                            for k, p in (("depth", self.pub_depth), ("rgb", self.pub_color)) if p is not None)):
                 self.started = True
                 self.t_first_frame = now
                 self.get_logger().info("controller found; starting episodes")

@@ -22,7 +22,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from cartpole_perception.dataset import generate  # noqa: E402
-from cartpole_perception.perception_node import model_path  # noqa: E402
+from cartpole_perception.estimator import model_path  # noqa: E402
 from cartpole_perception.train import TrainConfig, train  # noqa: E402
 
 

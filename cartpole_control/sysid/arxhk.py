@@ -9,7 +9,8 @@
    h_k = C A^(k-1) B follow from them by the OKID recursion (Juang, Phan, Horta and Longman
    1993): h_k = g_u[k] + sum_{j=1..min(k-1, p)} g_z[j] h_{k-j}, that is, the impulse
    response of the ARX transfer function g_u(q) / (1 - g_z(q)).
-3. Ho-Kalman. The Hankel matrix H[i, j] = h_{i+j+1} (i, j < p) equals O Ctr, with
+3. Ho-Kalman. The Hankel matrix H[i, j] = h_{i+j+1} (i < K/2, j <= K/2, K Markov
+   parameters, default 100) equals O Ctr, with
    O = [C; CA; ...] and Ctr = [B, AB, ...]. A rank-n SVD H ~ (U S^1/2)(S^1/2 V') gives both
    up to a similarity: C is the first row of O, B the first column of Ctr, and A solves
    O[:-1] A = O[1:] by least squares.
@@ -23,6 +24,12 @@ ones (measured). Every exact ARX solution has the same input-output map, so the 
 Markov parameters are unique and their Hankel matrix has rank 4; Ho-Kalman on them is exact
 on noise-free data and is the standard OKID/ERA route on noisy data.
 
+Horizon. An ARX of order 10 on 4 states carries 6 extra poles that nearly cancel with its
+zeros; on the sim's data they sit at |q| ~ 0.9, so in a 20-parameter Hankel matrix they weigh
+as much as the plant's own modes (identified poles off by 0.2, measured on l0 = 1.0 bags).
+With K = 100 parameters they have decayed (0.9^50 ~ 0.005) while the plant's unstable and
+integrating modes have not, and Ho-Kalman returns the ARX model's dominant poles.
+
 Scaling. One step of force moves z by about 1e-5 m per N, so the fit runs on u / std(u) and
 z / std(z) and B and C are scaled back afterwards (a change of units, not of the model).
 """
@@ -34,6 +41,7 @@ from .linear_model import LinearModel
 from .trajectories import Trajectory, total_samples
 
 DEFAULT_P, DEFAULT_N = 10, 4  # paper Sec. 3.2
+DEFAULT_MARKOV = 100  # Markov parameters in the Hankel matrix (see "Horizon")
 
 
 def fit_arx(trajs: list[Trajectory], p: int = DEFAULT_P) -> tuple[np.ndarray, np.ndarray]:
@@ -87,12 +95,13 @@ def _scales(trajs: list[Trajectory]) -> tuple[float, float]:
     return float(np.nanstd(z)) or 1.0, float(np.nanstd(u)) or 1.0
 
 
-def fit(trajs: list[Trajectory], p: int = DEFAULT_P, n: int = DEFAULT_N, dt_s: float = 0.02) -> LinearModel:
+def fit(trajs: list[Trajectory], p: int = DEFAULT_P, n: int = DEFAULT_N, dt_s: float = 0.02,
+        markov: int = DEFAULT_MARKOV) -> LinearModel:
     sz, su = _scales(trajs)
     scaled = [Trajectory(t.state, t.z / sz, t.u / su) for t in trajs]
     g_z, g_u = fit_arx(scaled, p)
-    h = plant_markov(g_z, g_u, 2 * p)
-    A, B, C, S = ho_kalman(h, n, rows=p)
+    h = plant_markov(g_z, g_u, markov)
+    A, B, C, S = ho_kalman(h, n, rows=markov // 2)
     return LinearModel(A, B / su, C * sz, dt_s, "arxhk",
-                       {"p": p, "n": n, "samples": total_samples(trajs), "trajectories": len(trajs),
+                       {"p": p, "n": n, "markov_parameters": markov, "samples": total_samples(trajs), "trajectories": len(trajs),
                         "hankel_singular_values": S[:n + 2].tolist(), "z_scale_m": sz, "u_scale_n": su})

@@ -52,6 +52,25 @@ def from_bag(path: str) -> list[Trajectory]:
     return out
 
 
+def from_bags(paths: list[str]) -> list[Trajectory]:
+    """Trajectories of every bag under `paths`: bag directories, or folders of bags (a
+    collect_sysid.py cell holds part_000/, part_001/, ...), in sorted order."""
+    import os
+
+    bags = []
+    for p in paths:
+        if os.path.exists(os.path.join(p, "metadata.yaml")) or os.path.isfile(p):
+            bags.append(p)
+        elif os.path.isdir(p):
+            bags += sorted(os.path.join(p, d) for d in os.listdir(p)
+                           if os.path.exists(os.path.join(p, d, "metadata.yaml")))
+        else:
+            raise FileNotFoundError(f"{p}: no bag and no folder of bags")
+    if not bags:
+        raise FileNotFoundError(f"no bags under {paths}")
+    return [t for b in bags for t in from_bag(b)]
+
+
 def take_budget(trajs: list[Trajectory], samples: int, rng: np.random.Generator) -> list[Trajectory]:
     """Whole trajectories in random order until `samples` samples, the last one cut to fit.
 

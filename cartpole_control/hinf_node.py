@@ -1,0 +1,37 @@
+"""H-infinity controller node: loads a saved controller and answers each fixation with a force.
+
+Parameters: ``controller_path`` (a JSON file from scripts/synthesize.py), or ``sensor``,
+``fixation`` and ``method`` to pick the shipped one
+(cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json); ``force_limit`` [N].
+"""
+import os
+import sys
+
+from cartpole_sim.model import check_fixation
+
+from .controller_node import run
+from .hinf import HinfController, controller_path
+
+
+def make(node) -> HinfController:
+    node.declare_parameter("controller_path", "")
+    node.declare_parameter("sensor", "true")
+    node.declare_parameter("fixation", 1.0)
+    node.declare_parameter("method", "arxhk")
+    node.declare_parameter("force_limit", 10.0)
+    g = lambda name: node.get_parameter(name).value  # noqa: E731
+    sensor = "true" if g("sensor") is True else str(g("sensor"))
+    path = g("controller_path") or controller_path(sensor, check_fixation(g("fixation")), g("method"))
+    if not os.path.exists(path):
+        raise FileNotFoundError(
+            f"no H-infinity controller at {path}. Make it with: python scripts/synthesize.py "
+            f"--fixations {g('fixation'):g} --sensors {sensor} --methods {g('method')}")
+    return HinfController.from_file(path, g("force_limit"))
+
+
+def main(args=None) -> int:
+    return run("hinf_controller", make, "fixation", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""The perception map without ROS: a frame (true state, depth or RGB image) -> z [m].
+
+One class for the perception node, the in-process evaluation (bisection of the stabilized
+angle) and the training envs, so what is evaluated is what the graph deploys.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import torch
+
+from cartpole_sim.camera import CameraConfig
+
+from .cnn import MODALITIES, FixationCNN, preprocess
+
+SENSORS = ("true",) + tuple(MODALITIES)
+MODEL_DIR = os.path.join(os.path.dirname(__file__), "models")
+
+
+def model_path(sensor: str, fixation_m: float) -> str:
+    return os.path.join(MODEL_DIR, f"{sensor}_l0_{fixation_m:.2f}.pt")
+
+
+def train_command(sensor: str, fixation_m: float) -> str:
+    return (f"python scripts/train_perception.py --fixations {fixation_m:g} --modalities {sensor} "
+            f"--images 10000 --epochs 12")
+
+
+def load_model(sensor: str, fixation_m: float, path: str | None = None) -> FixationCNN:
+    """The trained CNN for (sensor, l0); FileNotFoundError naming the path and the command."""
+    path = path or model_path(sensor, fixation_m)
+    if not os.path.exists(path):
+        raise FileNotFoundError(
+            f"no perception model for sensor={sensor} at l0={fixation_m:g}: {path} does not exist. "
+            f"Train it with: {train_command(sensor, fixation_m)}")
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    if ckpt.get("modality") != sensor:
+        raise ValueError(f"{path} is a {ckpt.get('modality')!r} model, not {sensor!r}")
+    if abs(float(ckpt.get("fixation_m", -1)) - fixation_m) > 1e-6:
+        raise ValueError(f"{path} was trained at l0={ckpt.get('fixation_m')}, not {fixation_m:g}")
+    net = FixationCNN(sensor)
+    net.load_state_dict(ckpt["state_dict"])
+    net.eval()
+    return net
+
+
+class BadImage(ValueError):
+    """An image of the wrong shape or type for the model."""
+
+
+class FixationEstimator:
+    """z [m] from a frame: ``true`` reads the state, ``depth``/``rgb`` run the CNN."""
+
+    def __init__(self, sensor: str, fixation_m: float, camera: CameraConfig = CameraConfig(),
+                 model_file: str | None = None) -> None:
+        if sensor not in SENSORS:
+            raise ValueError(f"sensor must be one of {SENSORS}, got {sensor!r}")
+        self.sensor, self.fixation_m, self.camera = sensor, float(fixation_m), camera
+        self.net = None if sensor == "true" else load_model(sensor, fixation_m, model_file)
+        self.shape = (camera.height, camera.width) if sensor == "depth" else (camera.height, camera.width, 3)
+        self.dtype = np.float32 if sensor == "depth" else np.uint8
+        self.infer_s_total, self.inferences = 0.0, 0
+
+    def check(self, image: np.ndarray) -> np.ndarray:
+        image = np.asarray(image)
+        if image.shape != self.shape or image.dtype != self.dtype:
+            raise BadImage(f"{self.sensor} image must be {self.shape} {np.dtype(self.dtype).name}, "
+                           f"got {image.shape} {image.dtype.name}")
+        return image
+
+    def from_image(self, image: np.ndarray) -> float:
+        """z [m] from one depth [m] or RGB image (BadImage if it does not fit the model)."""
+        image = self.check(image)
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            z = float(self.net(preprocess(image[None], self.sensor, self.camera))[0])
+        self.infer_s_total += time.perf_counter() - t0
+        self.inferences += 1
+        return z
+
+    def from_frame(self, frame) -> float:
+        """z from a cartpole_sim.simulation.Frame (true z, or its rendered image)."""
+        if self.sensor == "true":
+            return float(frame.z_m)
+        return self.from_image(frame.depth if self.sensor == "depth" else frame.rgb)

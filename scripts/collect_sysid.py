@@ -1,0 +1,101 @@
+#!/usr/bin/env python3
+"""Record system-identification data: the graph in lockstep under the excitation of Sec. 3.2.
+
+Every frame is answered with u ~ U[-10, 10] N i.i.d. (cartpole_control/excitation_node.py);
+episodes start from ||x(0)||_inf <= 0.05 and run until |h| > 0.6 m, |theta| > 15 deg or 500
+steps. Each cell (fixation l0, sensor) is recorded as parts of --part-episodes episodes,
+OUT/<sensor>_l0_<l0>/part_<k>/ (rosbag2 MCAP with z, u and the full state), each with its own
+seed, so an interrupted collection loses at most the part in flight and a rerun resumes.
+The paper collected 3,000 runs per setting. The last stdout line is a JSON list of cells.
+
+Examples:
+  python scripts/collect_sysid.py --fixations 1.0 --sensors true --episodes 3000
+  python scripts/collect_sysid.py --fixations 1.0 0.9 0.8 0.7 --sensors depth rgb --episodes 1000
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from tqdm import tqdm  # noqa: E402
+
+from cartpole_sim.bags.reader import BagReader  # noqa: E402
+from cartpole_sim.graph import GraphError, GraphSpec, run_graph  # noqa: E402
+
+
+def cell_dir(out: str, sensor: str, fixation: float) -> str:
+    return os.path.join(out, f"{sensor}_l0_{fixation:.2f}")
+
+
+def part_complete(path: str, episodes: int) -> bool:
+    if not os.path.exists(os.path.join(path, "metadata.yaml")):
+        return False
+    reader = BagReader(path)
+    return not reader.truncated and len(reader.episode_events()) >= episodes
+
+
+def collect_cell(out: str, sensor: str, fixation: float, episodes: int, part_episodes: int,
+                 seed: int, domain_id: int, bar) -> dict:
+    cdir = cell_dir(out, sensor, fixation)
+    os.makedirs(cdir, exist_ok=True)
+    parts = (episodes + part_episodes - 1) // part_episodes
+    steps, wall = 0, 0.0
+    for k in range(parts):
+        n = min(part_episodes, episodes - k * part_episodes)
+        path = os.path.join(cdir, f"part_{k:03d}")
+        if part_complete(path, n):
+            bar.update(n)
+            continue
+        shutil.rmtree(path, ignore_errors=True)  # a part cut short is recorded again whole
+        spec = GraphSpec(controller="excitation", sensor=sensor, fixation=fixation, episodes=n,
+                         seed=seed * 100003 + k, domain_id=domain_id, bag=path)
+        t0 = time.monotonic()
+        result = run_graph(spec, timeout_s=60 + 2.0 * n * (5 if sensor != "true" else 1))
+        wall += time.monotonic() - t0
+        steps += result["steps"]
+        bar.update(n)
+    with open(os.path.join(cdir, "collection.json"), "w") as f:
+        json.dump({"sensor": sensor, "fixation": fixation, "episodes": episodes, "parts": parts,
+                   "part_episodes": part_episodes, "seed": seed, "excitation_n": 10.0,
+                   "command": " ".join(["python", "scripts/collect_sysid.py"] + sys.argv[1:])}, f, indent=1)
+    return {"fixation": fixation, "sensor": sensor, "episodes": episodes, "dir": cdir,
+            "new_steps": steps, "steps_per_s": steps / wall if wall else None}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
+    ap.add_argument("--sensors", nargs="+", choices=("true", "depth", "rgb"), default=["true"])
+    ap.add_argument("--episodes", type=int, default=3000, help="runs per cell (paper: 3,000)")
+    ap.add_argument("--part-episodes", type=int, default=250, help="episodes per recorded part")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=os.path.join(ROOT, "bags", "sysid"))
+    ap.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    a = ap.parse_args(argv)
+    if a.episodes < 1 or a.part_episodes < 1:
+        ap.error("--episodes and --part-episodes must be >= 1")
+    if any(not 0 < f <= 1.0 for f in a.fixations):
+        ap.error("fixations must be in (0, 1]")
+    cells = [(f, s) for f in a.fixations for s in a.sensors]
+    results = []
+    with tqdm(total=a.episodes * len(cells), unit="ep", desc="collect") as bar:
+        for f, s in cells:
+            try:
+                results.append(collect_cell(a.out, s, f, a.episodes, a.part_episodes, a.seed,
+                                            a.domain_id, bar))
+            except GraphError as e:
+                print(f"collect_sysid: {s} l0={f}: {e}", file=sys.stderr)
+                return 1
+    print(json.dumps(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

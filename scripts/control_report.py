@@ -1,0 +1,207 @@
+#!/usr/bin/env python3
+"""Tab. 2 and Fig. 4 of the paper from our recorded bags, with the paper's values beside ours.
+
+Tab. 2: the maximum stabilized initial angle of an H-infinity controller synthesized on a
+full-state least-squares model fit to 100 trajectories, tested with the three observations
+(true z, depth CNN, RGB CNN), and of one synthesized on an N4SID model of true z.
+Fig. 4: ARXHK sample complexity - the maximum stabilized angle against the identification
+budget (100 to 20,000 samples), median and quartiles over --datasets random datasets, per
+fixation, one panel per observation.
+
+Every design is checked (internal stability with the model and the true ZOH plant) and
+carries gamma, ||T||_inf with the true plant and the Theorem 1 bound. Results are cached in
+OUT/cache.jsonl as they are computed, so an interrupted report resumes. epsilon per sensor is
+read from cartpole_control/controllers/epsilon.json (scripts/synthesize.py --epsilon auto),
+else the paper's values. With --json the last stdout line is a JSON list of objects with
+fixation, sensor, method, samples, gamma, hinf_T, bound, max_angle_deg.
+
+Example:
+  python scripts/control_report.py --fixations 1.0 0.9 0.8 0.7 --sensors true depth rgb --json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from cartpole_control.design import design, identify, max_angle  # noqa: E402
+from cartpole_control.hinf import CONTROLLER_DIR  # noqa: E402
+from cartpole_control.hinf_synthesis import PAPER_EPSILON  # noqa: E402
+from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
+
+BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix D
+PAPER = os.path.join(ROOT, "..", "shared", "paper", "results.json")
+TAB2_TRAJECTORIES = 100
+
+
+def paper_tab2() -> dict:
+    try:
+        with open(PAPER) as f:
+            rows = json.load(f)["tab2_max_stabilized_angle_deg"]["rows"]
+        return {r[0]: r[1:] for r in rows}
+    except (OSError, KeyError, ValueError):
+        return {}
+
+
+class Cache:
+    def __init__(self, path: str) -> None:
+        self.path, self.rows = path, {}
+        if os.path.exists(path):
+            with open(path) as f:
+                for line in f:
+                    try:
+                        row = json.loads(line)
+                    except ValueError:
+                        continue  # a line torn by a kill
+                    self.rows[row["key"]] = row
+
+    def get(self, key: str):
+        return self.rows.get(key)
+
+    def put(self, row: dict) -> None:
+        self.rows[row["key"]] = row
+        with open(self.path, "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+def evaluate(cache, trajs, method, fixation, samples, dataset, epsilon, sensors, data_sensor,
+             iterations, trajectories=None):
+    """One design (cached): identify, synthesize, check, and the angle for each test sensor."""
+    key = f"{method}|{data_sensor}|{fixation:.2f}|{samples}|{trajectories}|{dataset}|{epsilon:g}|{','.join(sensors)}"
+    row = cache.get(key)
+    if row is not None:
+        return row
+    data = trajs
+    if trajectories is not None:  # Tab. 2: a number of whole trajectories
+        idx = np.random.default_rng(dataset).permutation(len(trajs))[:trajectories]
+        data = [trajs[i] for i in idx]
+        samples = None
+    model = identify(data, method, fixation, samples, dataset)
+    row = {"key": key, "fixation": fixation, "method": method, "data_sensor": data_sensor,
+           "samples": model.provenance["samples"], "dataset": dataset, "epsilon": epsilon}
+    try:
+        d, rec = design(model, epsilon, fixation)
+        row.update({k: rec[k] for k in ("gamma", "hinf_T", "bound", "stable_with_model", "stable_with_true")})
+        row["angles"] = {s: (max_angle(d.K, fixation, s, iterations) if rec["stable_with_true"] else 0.0)
+                         for s in sensors}
+    except RuntimeError as e:  # no stabilizing controller for this model
+        row.update({"gamma": None, "hinf_T": None, "bound": None, "error": str(e),
+                    "angles": {s: 0.0 for s in sensors}})
+    cache.put(row)
+    return row
+
+
+def plot_fig4(rows, fixations, sensors, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(sensors), figsize=(4.2 * len(sensors), 3.4), squeeze=False)
+    for ax, s in zip(axes[0], sensors):
+        for f in fixations:
+            pts = {}
+            for r in rows:
+                if r["data_sensor"] == s and r["fixation"] == f and r["method"] == "arxhk" and r.get("fig4"):
+                    pts.setdefault(r["samples"], []).append(r["angles"][s])
+            if not pts:
+                continue
+            xs = sorted(pts)
+            q = np.array([np.percentile(pts[x], [25, 50, 75]) for x in xs])
+            ax.plot(xs, q[:, 1], marker="o", label=f"l0 = {f:.1f}")
+            ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2)
+        ax.set_xscale("log")
+        ax.set_xlabel("identification samples")
+        ax.set_ylabel("max stabilized angle [deg]")
+        ax.set_title(f"ARXHK + H-inf, {s}")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7])
+    ap.add_argument("--sensors", nargs="+", choices=("true", "depth", "rgb"), default=["true"])
+    ap.add_argument("--budgets", type=int, nargs="+", default=list(BUDGETS))
+    ap.add_argument("--datasets", type=int, default=7, help="random datasets per budget (paper: 7)")
+    ap.add_argument("--iterations", type=int, default=10, help="bisection steps (15 deg / 2^k)")
+    ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
+    ap.add_argument("--out", default=os.path.join(ROOT, "reports", "control"))
+    ap.add_argument("--skip-fig4", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    os.makedirs(a.out, exist_ok=True)
+    cache = Cache(os.path.join(a.out, "cache.jsonl"))
+    eps_file = os.path.join(CONTROLLER_DIR, "epsilon.json")
+    chosen = json.load(open(eps_file)) if os.path.exists(eps_file) else {}
+    eps = {s: chosen.get(s, {}).get("epsilon", PAPER_EPSILON[s]) for s in ("true", "depth", "rgb")}
+    rows, out = [], []
+    jobs = [("tab2", f, None) for f in a.fixations]
+    if not a.skip_fig4:
+        jobs += [("fig4", f, s) for s in a.sensors for f in a.fixations]
+    total = len(a.fixations) * 2 + (0 if a.skip_fig4 else len(a.sensors) * len(a.fixations) * len(a.budgets) * a.datasets)
+    bar = tqdm(total=total, desc="designs", unit="design")
+    for kind, f, s in jobs:
+        cell = os.path.join(a.bags_root, f"{s or 'true'}_l0_{f:.2f}")
+        if not os.path.isdir(cell):
+            print(f"control_report: no data in {cell} (scripts/collect_sysid.py); skipped", file=sys.stderr)
+            continue
+        trajs = from_bags([cell])
+        if kind == "tab2":
+            r = evaluate(cache, trajs, "fullstate", f, None, 0, eps["true"], a.sensors, "true",
+                         a.iterations, trajectories=TAB2_TRAJECTORIES)
+            r2 = evaluate(cache, trajs, "n4sid", f, min(20000, total_samples(trajs)), 0, eps["true"],
+                          ["true"], "true", a.iterations)
+            bar.update(2)
+            rows += [dict(r, tab2=True), dict(r2, tab2=True)]
+            continue
+        for b in a.budgets:
+            if b > total_samples(trajs):
+                bar.update(a.datasets)
+                continue
+            for k in range(a.datasets):
+                r = evaluate(cache, trajs, "arxhk", f, b, k, eps[s], [s], s, a.iterations)
+                rows.append(dict(r, fig4=True))
+                bar.update(1)
+    bar.close()
+    paper = paper_tab2()
+    lines = ["| l0 | full-state, true z | full-state, depth | full-state, RGB | N4SID, true z | bound (ZOH) |",
+             "|---|---|---|---|---|---|"]
+    for f in a.fixations:
+        fs = next((r for r in rows if r.get("tab2") and r["method"] == "fullstate" and r["fixation"] == f), None)
+        n4 = next((r for r in rows if r.get("tab2") and r["method"] == "n4sid" and r["fixation"] == f), None)
+        if fs is None:
+            continue
+        p = paper.get(f, [None] * 4)
+        cells = [fs["angles"].get(s) for s in ("true", "depth", "rgb")] + [n4["angles"]["true"] if n4 else None]
+        fmt = [("-" if v is None else f"{v:.2f}") + ("" if pv is None else f" ({pv:.2f})") for v, pv in zip(cells, p)]
+        lines.append(f"| {f:.1f} | " + " | ".join(fmt) + f" | {fs['bound']:.3f} |")
+    table = "\n".join(lines)
+    with open(os.path.join(a.out, "tab2.md"), "w") as fh:
+        fh.write("Maximum stabilized initial angle [deg], ours (paper's in parentheses).\n\n" + table + "\n")
+    print(table, file=sys.stderr)
+    if not a.skip_fig4:
+        plot_fig4(rows, a.fixations, a.sensors, os.path.join(a.out, "fig4_arxhk_sample_complexity.png"))
+    for r in rows:
+        for s, ang in r["angles"].items():
+            out.append({"fixation": r["fixation"], "sensor": s, "method": r["method"], "samples": r["samples"],
+                        "dataset": r["dataset"], "gamma": r["gamma"], "hinf_T": r["hinf_T"], "bound": r["bound"],
+                        "max_angle_deg": ang, "table": "tab2" if r.get("tab2") else "fig4"})
+    with open(os.path.join(a.out, "results.json"), "w") as fh:
+        json.dump({"epsilon": eps, "rows": out}, fh, indent=1)
+    if a.json:
+        print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

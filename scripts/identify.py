@@ -1,0 +1,78 @@
+#!/usr/bin/env python3
+"""Identify linear models of the cartpole from recorded bags (paper Sec. 3.2, Appendix B).
+
+Methods: fullstate (least squares for (A, B) from the full state, C = [1, 0, l0, 0]), arxhk
+(ARX p = 10, Ho-Kalman n = 4) and n4sid (CVA weighting, horizon 10). Each dataset is a random
+set of whole trajectories holding exactly --samples samples (paper budgets: 100, 1,000,
+5,000, 10,000, 15,000, 20,000), drawn with seed --seed + dataset index. Models are written as
+JSON to OUT/<method>_<sensor-or-bag>_l0_<l0>_s<samples>_d<k>.json with their provenance; the
+poles and zeros are printed beside the analytic ones of the ZOH linearization. The last stdout
+line is a JSON list of the models.
+
+Example:
+  python scripts/identify.py --bags bags/sysid/true_l0_1.00 --fixation 1.0 --method arxhk --samples 20000
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402
+
+from cartpole_control.design import METHODS, identify  # noqa: E402
+from cartpole_control.limits import poles_and_zeros  # noqa: E402
+from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
+
+
+def fmt(roots) -> str:
+    return " ".join(f"{complex(r).real:+.4f}{complex(r).imag:+.4f}j" if abs(complex(r).imag) > 1e-9
+                    else f"{complex(r).real:+.4f}" for r in roots)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--bags", nargs="+", required=True, help="bag directories or collect_sysid.py cells")
+    ap.add_argument("--fixation", type=float, required=True, help="l0 of the recording [m]")
+    ap.add_argument("--method", choices=METHODS, default="arxhk")
+    ap.add_argument("--samples", type=int, nargs="+", default=[20000], help="sample budgets")
+    ap.add_argument("--datasets", type=int, default=1, help="random datasets per budget (paper: 7)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=os.path.join(ROOT, "data", "sysid_models"))
+    a = ap.parse_args(argv)
+    if any(s < 1 for s in a.samples) or a.datasets < 1:
+        ap.error("--samples and --datasets must be >= 1")
+    try:
+        trajs = from_bags(a.bags)
+    except FileNotFoundError as e:
+        ap.error(str(e))
+    have = total_samples(trajs)
+    print(f"{len(trajs)} trajectories, {have} samples from {a.bags}", file=sys.stderr)
+    poles, zeros = poles_and_zeros(a.fixation)
+    print(f"analytic ZOH: poles {fmt(poles)} | zeros {fmt(zeros)}", file=sys.stderr)
+    os.makedirs(a.out, exist_ok=True)
+    tag = os.path.basename(os.path.normpath(a.bags[0])).split("_l0_")[0]
+    out = []
+    for samples in a.samples:
+        if samples > have:
+            ap.error(f"--samples {samples} exceeds the {have} samples recorded")
+        for k in range(a.datasets):
+            m = identify(trajs, a.method, a.fixation, samples, a.seed + k)
+            m.provenance["bags"] = [os.path.relpath(b, ROOT) for b in a.bags]
+            path = os.path.join(a.out, f"{a.method}_{tag}_l0_{a.fixation:.2f}_s{samples}_d{k}.json")
+            m.save(path)
+            print(f"{a.method} {samples:>6} samples d{k}: poles {fmt(m.poles())} | zeros {fmt(m.zeros())}",
+                  file=sys.stderr)
+            out.append({"path": path, "method": a.method, "fixation": a.fixation, "samples": samples,
+                        "dataset": k, "poles": [[float(np.real(p)), float(np.imag(p))] for p in m.poles()],
+                        "zeros": [[float(np.real(q)), float(np.imag(q))] for q in m.zeros()]})
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

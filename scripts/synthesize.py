@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""Synthesize, check and ship H-infinity controllers from recorded bags (Appendix C and D).
+
+For each cell (fixation l0, sensor) and identification method: identify --datasets models on
+random budgets of --samples samples from bags/sysid/<sensor>_l0_<l0>/ (scripts/collect_sysid.py),
+synthesize a discrete-time H-infinity controller on each (bounded time, SLICOT SB10DD with
+gamma bisection), check it (internally stable with the model and with the true ZOH
+linearization), measure its maximum stabilized initial angle in the sim with that sensor's
+perception, and ship the one of median angle to
+cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json with its model, gamma,
+||T||_inf (true plant), the Theorem 1 bound, the angles of all datasets and the command.
+
+epsilon (the control-effort weight) is chosen as in the paper: with --epsilon auto, per sensor,
+on ARXHK models of l0 = 1.0 data, the value of --epsilon-grid with the largest stabilized angle
+wins and is kept for every fixation (written to controllers/epsilon.json). The paper's values
+were 5e-3 (true z) and 1e-6 (depth, RGB).
+
+Examples:
+  python scripts/synthesize.py --fixations 1.0 --sensors true
+  python scripts/synthesize.py --fixations 1.0 0.9 0.8 0.7 --sensors true depth rgb --epsilon auto
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from cartpole_control.design import METHODS, design, identify, max_angle  # noqa: E402
+from cartpole_control.hinf import CONTROLLER_DIR, controller_path, save_controller  # noqa: E402
+from cartpole_control.hinf_synthesis import PAPER_EPSILON  # noqa: E402
+from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
+
+EPSILON_GRID = (1e-6, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+
+
+def cell_bags(root: str, sensor: str, fixation: float) -> str:
+    return os.path.join(root, f"{sensor}_l0_{fixation:.2f}")
+
+
+def load(root, sensor, fixation, cache={}):
+    key = (root, sensor, fixation)
+    if key not in cache:
+        cache[key] = from_bags([cell_bags(root, sensor, fixation)])
+    return cache[key]
+
+
+def choose_epsilon(root: str, sensor: str, samples: int, grid, seed: int) -> tuple[float, list]:
+    trajs = load(root, sensor, 1.0)
+    model = identify(trajs, "arxhk", 1.0, min(samples, total_samples(trajs)), seed)
+    scores = []
+    for eps in tqdm(grid, desc=f"epsilon {sensor}", leave=False):
+        try:
+            d, rec = design(model, eps, 1.0)
+            angle = max_angle(d.K, 1.0, sensor) if rec["stable_with_true"] else 0.0
+        except RuntimeError:
+            angle = 0.0
+        scores.append({"epsilon": eps, "max_angle_deg": angle})
+    best = max(scores, key=lambda s: (s["max_angle_deg"], -abs(np.log10(s["epsilon"]))))
+    return best["epsilon"], scores
+
+
+def ship_cell(root, sensor, fixation, method, samples, datasets, epsilon, seed, out_dir, command):
+    trajs = load(root, sensor, fixation)
+    budget = min(samples, total_samples(trajs))
+    runs = []
+    for k in range(datasets):
+        model = identify(trajs, method, fixation, budget, seed + k)
+        d, rec = design(model, epsilon, fixation)
+        rec["max_angle_deg"] = max_angle(d.K, fixation, sensor) if rec["stable_with_true"] else 0.0
+        runs.append((rec["max_angle_deg"], k, d, rec, model))
+    runs.sort(key=lambda r: r[0])
+    angle, k, d, rec, model = runs[len(runs) // 2]  # the median dataset (upper median if even)
+    angles = [r[0] for r in sorted(runs, key=lambda r: r[1])]
+    record = {"fixation": fixation, "sensor": sensor, "method": method, "samples": budget,
+              "dataset": k, **rec, "max_angle_deg": angle,
+              "angles_all_datasets_deg": angles,
+              "angle_quartiles_deg": [float(np.percentile(angles, q)) for q in (25, 50, 75)],
+              "model": model.to_dict(), "bags": os.path.relpath(cell_bags(root, sensor, fixation), ROOT),
+              "seed": seed, "command": command}
+    path = os.path.join(out_dir, os.path.basename(controller_path(sensor, fixation, method)))
+    save_controller(path, d.K, record)
+    return path, record
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
+    ap.add_argument("--sensors", nargs="+", choices=("true", "depth", "rgb"), default=["true"])
+    ap.add_argument("--methods", nargs="+", choices=METHODS, default=["arxhk"])
+    ap.add_argument("--samples", type=int, default=20000, help="identification budget (paper: up to 20,000)")
+    ap.add_argument("--datasets", type=int, default=7, help="random datasets; the median one ships")
+    ap.add_argument("--epsilon", default="auto", help="'auto', 'paper' or a number")
+    ap.add_argument("--epsilon-grid", type=float, nargs="+", default=list(EPSILON_GRID))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
+    ap.add_argument("--out", default=CONTROLLER_DIR)
+    a = ap.parse_args(argv)
+    if a.samples < 100 or a.datasets < 1:
+        ap.error("--samples must be >= 100 and --datasets >= 1")
+    command = " ".join(["python", "scripts/synthesize.py"] + (argv if argv is not None else sys.argv[1:]))
+    os.makedirs(a.out, exist_ok=True)
+    eps_path = os.path.join(a.out, "epsilon.json")
+    chosen = json.load(open(eps_path)) if os.path.exists(eps_path) else {}
+    results = []
+    for sensor in a.sensors:
+        for f in a.fixations:
+            if not os.path.isdir(cell_bags(a.bags_root, sensor, f)):
+                ap.error(f"no recorded data for {sensor} l0={f}: run python scripts/collect_sysid.py "
+                         f"--fixations {f:g} --sensors {sensor}")
+        if a.epsilon == "auto":
+            if sensor not in chosen:
+                eps, scores = choose_epsilon(a.bags_root, sensor, a.samples, a.epsilon_grid, a.seed)
+                chosen[sensor] = {"epsilon": eps, "scores": scores, "criterion":
+                                  "largest max stabilized angle, ARXHK on l0 = 1.0 data", "command": command}
+                with open(eps_path, "w") as fh:
+                    json.dump(chosen, fh, indent=1)
+            eps = chosen[sensor]["epsilon"]
+        elif a.epsilon == "paper":
+            eps = PAPER_EPSILON[sensor]
+        else:
+            eps = float(a.epsilon)
+        for f in a.fixations:
+            for method in a.methods:
+                path, rec = ship_cell(a.bags_root, sensor, f, method, a.samples, a.datasets, eps,
+                                      a.seed, a.out, command)
+                print(f"{method:9s} {sensor:5s} l0={f:.2f} eps={eps:g}: gamma {rec['gamma']:.1f}  "
+                      f"||T|| {rec['hinf_T']:.3f} (bound {rec['bound']:.3f})  max angle "
+                      f"{rec['max_angle_deg']:.2f} deg  -> {os.path.relpath(path, ROOT)}", file=sys.stderr)
+                results.append({k: rec[k] for k in ("fixation", "sensor", "method", "samples", "epsilon",
+                                                    "gamma", "hinf_T", "bound", "max_angle_deg")})
+    print(json.dumps(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

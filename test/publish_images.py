@@ -1,0 +1,61 @@
+"""Test helper process: send the perception node a wrong-encoding, a wrong-size and a good
+depth image, and print (JSON) the fixation estimates that come back, keyed by stamp.
+
+The good image is a sim render at a known pose; its true z is printed too.
+"""
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def main(fixation: float) -> int:
+    import rclpy
+    from geometry_msgs.msg import PointStamped
+    from sensor_msgs.msg import Image
+
+    from cartpole_sim import protocol as proto
+    from cartpole_sim.camera import Camera, CameraConfig
+    from cartpole_sim.fixation import fixation_depth
+    from cartpole_sim.physics import CartpoleWorld
+    from cartpole_sim.sim_node import image_msg
+
+    world = CartpoleWorld(fixation_m=fixation)
+    world.reset([0.2, 0.0, 0.1, 0.0])
+    _, depth = Camera(CameraConfig()).render(world.client)
+    z_true = fixation_depth(0.2, 0.1, fixation)
+
+    rclpy.init()
+    node = rclpy.create_node("publish_images")
+    got = {}
+    pub = node.create_publisher(Image, proto.DEPTH_TOPIC, proto.HANDSHAKE_QOS)
+    node.create_subscription(PointStamped, proto.FIXATION_TOPIC,
+                             lambda m: got.__setitem__(m.header.stamp.sec, m.point.x), proto.HANDSHAKE_QOS)
+    deadline = time.monotonic() + 30
+    while (pub.get_subscription_count() == 0 or node.count_publishers(proto.FIXATION_TOPIC) == 0) \
+            and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    images = [image_msg(depth.astype(np.float64), "64FC1"),  # wrong encoding
+              image_msg(depth[:60], "32FC1"),  # wrong size
+              image_msg(depth, "32FC1")]  # good
+    for sec, msg in enumerate(images, start=1):
+        msg.header.stamp.sec = sec
+        pub.publish(msg)
+    deadline = time.monotonic() + 10
+    while 3 not in got and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    end = time.monotonic() + 0.5  # anything late for the bad ones would show up here
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print(json.dumps({"z_true": z_true, "got": got}))
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(float(sys.argv[1])))
