@@ -8,7 +8,8 @@ scripts/synthesize.py and scripts/control_report.py:
               with the true ZOH linearization, with gamma, ||T||_inf (true plant) and the
               Theorem 1 bound side by side;
   max_angle() the maximum stabilized initial angle, in-process on the project's sim and
-              perception (the same FixationEstimator the perception node runs).
+              perception (the same FixationEstimator the perception node runs);
+  score()     mean reward and success rate over episodes from the paper's initial states.
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from cartpole_sim.simulation import Simulation
 
 from . import hinf_synthesis as hs
 from .hinf import HinfController
+from .rollout import evaluate
 from .limits import discrete_plant, poles_and_zeros, theorem1_bound
 from .stabilized_angle import max_stabilized_angle_deg
 from .sysid import arxhk, fullstate, n4sid
@@ -58,6 +60,23 @@ def design(model: LinearModel, epsilon: float, fixation_m: float,
               "model_poles": [[float(p.real), float(p.imag)] for p in model.poles()],
               "model_zeros": [[float(q.real), float(q.imag)] for q in model.zeros()]}
     return d, record
+
+
+EVAL_SEED = 12345  # episodes for choosing epsilon and the shipped dataset (sweeps use others)
+
+
+def score(K, fixation_m: float, sensor: str, episodes: int = 20, seed: int = EVAL_SEED,
+          estimator: FixationEstimator | None = None) -> dict:
+    """Mean reward and success rate of controller K in-process, `sensor` perception."""
+    sim = Simulation(fixation_m=fixation_m, seed=seed, render=() if sensor == "true" else (sensor,))
+    try:
+        est = estimator or FixationEstimator(sensor, fixation_m)
+        ctrl = HinfController(K.A, K.B, K.C, K.D, sim.params.force_limit_n)
+        out = evaluate(sim, ctrl, est, episodes)
+        out.pop("rewards")
+        return out
+    finally:
+        sim.close()
 
 
 def max_angle(K, fixation_m: float, sensor: str, iterations: int = 10,

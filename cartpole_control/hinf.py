@@ -14,9 +14,12 @@ import os
 import numpy as np
 
 CONTROLLER_DIR = os.path.join(os.path.dirname(__file__), "controllers")
+# The identification method whose controllers the graph uses by default: the best-scoring of
+# the three on our data (README, "H-infinity"); the others ship too and are one parameter away.
+DEFAULT_METHOD = "n4sid"
 
 
-def controller_path(sensor: str, fixation_m: float, method: str = "arxhk") -> str:
+def controller_path(sensor: str, fixation_m: float, method: str = DEFAULT_METHOD) -> str:
     """Where the shipped controller for (sensor, l0, identification method) lives."""
     return os.path.join(CONTROLLER_DIR, f"hinf_{method}_{sensor}_l0_{fixation_m:.2f}.json")
 

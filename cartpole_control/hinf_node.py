@@ -1,7 +1,7 @@
 """H-infinity controller node: loads a saved controller and answers each fixation with a force.
 
 Parameters: ``controller_path`` (a JSON file from scripts/synthesize.py), or ``sensor``,
-``fixation`` and ``method`` to pick the shipped one
+``fixation`` and ``method`` (fullstate | arxhk | n4sid) to pick the shipped one
 (cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json); ``force_limit`` [N].
 """
 import os
@@ -10,14 +10,14 @@ import sys
 from cartpole_sim.model import check_fixation
 
 from .controller_node import run
-from .hinf import HinfController, controller_path
+from .hinf import DEFAULT_METHOD, HinfController, controller_path
 
 
 def make(node) -> HinfController:
     node.declare_parameter("controller_path", "")
     node.declare_parameter("sensor", "true")
     node.declare_parameter("fixation", 1.0)
-    node.declare_parameter("method", "arxhk")
+    node.declare_parameter("method", DEFAULT_METHOD)
     node.declare_parameter("force_limit", 10.0)
     g = lambda name: node.get_parameter(name).value  # noqa: E731
     sensor = "true" if g("sensor") is True else str(g("sensor"))

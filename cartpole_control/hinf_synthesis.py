@@ -86,9 +86,13 @@ def lft_lower(P: control.StateSpace, K: control.StateSpace) -> control.StateSpac
     return control.ss(Acl, Bcl, Ccl, Dcl, P.dt)
 
 
-def synthesize(model: LinearModel, epsilon: float, gamma_max: float = 1e7,
+def synthesize(model: LinearModel, epsilon: float, gamma_max: float = 1e8,
                iterations: int = 40, rtol: float = 1e-3) -> HinfDesign:
-    """The discrete-time H-infinity controller for `model`, gamma bisected (bounded time)."""
+    """The discrete-time H-infinity controller for `model`, gamma bisected (bounded time).
+
+    An upper gamma is found on the grid 1e2, 1e3, ... gamma_max (SB10DD can fail from poor
+    conditioning at very large gamma as well as at too small a one), then bisected.
+    """
     t0 = time.perf_counter()
     P = generalized_plant(model, epsilon)
 
@@ -102,12 +106,17 @@ def synthesize(model: LinearModel, epsilon: float, gamma_max: float = 1e7,
         norm = hinf_norm(cl, points=1500)
         return (K, norm) if norm <= gamma * (1 + 1e-6) else None
 
-    best = achieved(gamma_max)
+    best, calls = None, 0
+    for g in np.geomspace(1e2, gamma_max, int(round(np.log10(gamma_max))) - 1):
+        best = achieved(g)
+        calls += 1
+        if best is not None:
+            break
     if best is None:
         raise RuntimeError(f"no stabilizing H-infinity controller with gamma <= {gamma_max:g} "
                            f"(epsilon = {epsilon:g}): is the model stabilizable and detectable?")
-    lo, hi, calls = 0.0, best[1], 1  # hi: an achieved norm, lo: a gamma known too small
-    lo = max(hi / 1e6, 1e-6)
+    hi = best[1]  # an achieved norm
+    lo = max(hi / 1e6, 1e-6)  # a gamma taken as too small
     for _ in range(iterations):
         if hi / lo - 1 < rtol:
             break

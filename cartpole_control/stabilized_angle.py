@@ -14,17 +14,14 @@ import math
 
 from cartpole_sim.simulation import Simulation
 
+from .rollout import run_episode
+
 LIMIT_DEG = 15.0
 
 
 def survives(sim: Simulation, controller, estimator, theta0_rad: float) -> int:
     """Steps survived from (0, 0, theta0, 0) under controller on the estimator's z."""
-    sim.start_episode([0.0, 0.0, theta0_rad, 0.0])
-    controller.reset()
-    while True:
-        u = controller.act(estimator.from_frame(sim.observe()))
-        if sim.step(u) is not None:
-            return sim.steps
+    return run_episode(sim, controller, estimator, [0.0, 0.0, theta0_rad, 0.0])
 
 
 def max_stabilized_angle_deg(sim: Simulation, controller, estimator, iterations: int = 10,

@@ -30,7 +30,9 @@ SENSORS = ("true", "depth", "rgb")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--controller", choices=sorted(CONTROLLERS), default="lqr",
-                    help="zero: 0 N on every fixation; lqr: oracle LQR on the true joint states")
+                    help="zero: 0 N on every fixation; lqr: oracle LQR on the true joint states; hinf: the "
+                         "shipped H-infinity controller for --fixation and --sensor; excitation: "
+                         "u ~ U[-10, 10] N (system identification)")
     ap.add_argument("--sensor", choices=SENSORS, default="true",
                     help="what perception sees; depth/rgb also make the sim render those images")
     ap.add_argument("--fixation", type=float, default=1.0, help="fixation height l0 in (0, 1] m")
@@ -51,19 +53,25 @@ def main(argv=None) -> int:
     ap.add_argument("--rt-priority", type=int, default=0,
                     help="realtime mode: SCHED_FIFO priority of the nodes, 0 for the default scheduler "
                          "(needs root or CAP_SYS_NICE; the result's 'scheduler' says what ran)")
+    ap.add_argument("--hinf-method", choices=("fullstate", "arxhk", "n4sid"), default=None,
+                    help="--controller hinf: the identification method of the shipped controller "
+                         "(default: cartpole_control.hinf.DEFAULT_METHOD)")
     ap.add_argument("--quiet", action="store_true", help="hide the nodes' log lines")
     a = ap.parse_args(argv)
     if a.episodes < 1:
         ap.error("--episodes must be >= 1")
     if not 0.0 < a.fixation <= 1.0:
         ap.error(f"--fixation must be in (0, 1], got {a.fixation}")
+    if a.hinf_method and a.controller != "hinf":
+        ap.error("--hinf-method applies to --controller hinf only")
     domain = a.domain_id if a.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
     if not 0 <= domain <= 232:
         ap.error("--domain-id must be in [0, 232]")
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
                      domain_id=domain, rt_priority=a.rt_priority, bag=a.bag,
-                     images=a.images, bag_chunk_size=a.bag_chunk_size)
+                     images=a.images, bag_chunk_size=a.bag_chunk_size,
+                     controller_params={"method": a.hinf_method} if a.hinf_method else {})
     if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
         ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")
     try:

@@ -5,15 +5,16 @@ For each cell (fixation l0, sensor) and identification method: identify --datase
 random budgets of --samples samples from bags/sysid/<sensor>_l0_<l0>/ (scripts/collect_sysid.py),
 synthesize a discrete-time H-infinity controller on each (bounded time, SLICOT SB10DD with
 gamma bisection), check it (internally stable with the model and with the true ZOH
-linearization), measure its maximum stabilized initial angle in the sim with that sensor's
-perception, and ship the one of median angle to
-cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json with its model, gamma,
-||T||_inf (true plant), the Theorem 1 bound, the angles of all datasets and the command.
+linearization), score it in the sim with that sensor's perception (mean reward over
+--eval-episodes episodes from the paper's initial states, seed 12345, not a sweep seed), and
+ship the dataset of median score to cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json
+with its model, gamma, ||T||_inf (true plant), the Theorem 1 bound, its maximum stabilized
+initial angle (bisection), the scores of all datasets and the command.
 
-epsilon (the control-effort weight) is chosen as in the paper: with --epsilon auto, per sensor,
-on ARXHK models of l0 = 1.0 data, the value of --epsilon-grid with the largest stabilized angle
-wins and is kept for every fixation (written to controllers/epsilon.json). The paper's values
-were 5e-3 (true z) and 1e-6 (depth, RGB).
+epsilon (the control-effort weight) is chosen as in the paper, by cross-validation at l0 = 1.0
+and then kept for every fixation: with --epsilon auto, per sensor, the value of --epsilon-grid
+with the best mean reward, averaged over the --methods' models of l0 = 1.0 data (written to
+controllers/epsilon.json). The paper's values were 5e-3 (true z) and 1e-6 (depth, RGB).
 
 Examples:
   python scripts/synthesize.py --fixations 1.0 --sensors true
@@ -32,7 +33,7 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_control.design import METHODS, design, identify, max_angle  # noqa: E402
+from cartpole_control.design import METHODS, design, identify, max_angle, score  # noqa: E402
 from cartpole_control.hinf import CONTROLLER_DIR, controller_path, save_controller  # noqa: E402
 from cartpole_control.hinf_synthesis import PAPER_EPSILON  # noqa: E402
 from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
@@ -51,38 +52,56 @@ def load(root, sensor, fixation, cache={}):
     return cache[key]
 
 
-def choose_epsilon(root: str, sensor: str, samples: int, grid, seed: int) -> tuple[float, list]:
+def design_or_none(model, eps, fixation):
+    try:
+        return design(model, eps, fixation)
+    except RuntimeError:  # no stabilizing controller for this model and epsilon
+        return None, None
+
+
+def choose_epsilon(root, sensor, methods, samples, grid, seed, episodes) -> tuple[float, list]:
     trajs = load(root, sensor, 1.0)
-    model = identify(trajs, "arxhk", 1.0, min(samples, total_samples(trajs)), seed)
+    budget = min(samples, total_samples(trajs))
+    models = [identify(trajs, m, 1.0, budget, seed) for m in methods]
     scores = []
     for eps in tqdm(grid, desc=f"epsilon {sensor}", leave=False):
-        try:
-            d, rec = design(model, eps, 1.0)
-            angle = max_angle(d.K, 1.0, sensor) if rec["stable_with_true"] else 0.0
-        except RuntimeError:
-            angle = 0.0
-        scores.append({"epsilon": eps, "max_angle_deg": angle})
-    best = max(scores, key=lambda s: (s["max_angle_deg"], -abs(np.log10(s["epsilon"]))))
+        per = {}
+        for m, model in zip(methods, models):
+            d, rec = design_or_none(model, eps, 1.0)
+            per[m] = score(d.K, 1.0, sensor, episodes)["mean_reward"] if d is not None and rec["stable_with_true"] else 0.0
+        scores.append({"epsilon": eps, "mean_reward": float(np.mean(list(per.values()))), "per_method": per})
+    best = max(scores, key=lambda s: s["mean_reward"])
     return best["epsilon"], scores
 
 
-def ship_cell(root, sensor, fixation, method, samples, datasets, epsilon, seed, out_dir, command):
+def ship_cell(root, sensor, fixation, method, samples, datasets, epsilon, seed, out_dir, command, episodes):
     trajs = load(root, sensor, fixation)
     budget = min(samples, total_samples(trajs))
     runs = []
     for k in range(datasets):
         model = identify(trajs, method, fixation, budget, seed + k)
-        d, rec = design(model, epsilon, fixation)
-        rec["max_angle_deg"] = max_angle(d.K, fixation, sensor) if rec["stable_with_true"] else 0.0
-        runs.append((rec["max_angle_deg"], k, d, rec, model))
-    runs.sort(key=lambda r: r[0])
-    angle, k, d, rec, model = runs[len(runs) // 2]  # the median dataset (upper median if even)
-    angles = [r[0] for r in sorted(runs, key=lambda r: r[1])]
+        d, rec = design_or_none(model, epsilon, fixation)
+        if d is None:
+            runs.append((-1.0, k, None, None, model))
+            continue
+        rec["score"] = score(d.K, fixation, sensor, episodes) if rec["stable_with_true"] else \
+            {"mean_reward": 0.0, "success_rate": 0.0}
+        runs.append((rec["score"]["mean_reward"], k, d, rec, model))
+    ranked = sorted(runs, key=lambda r: r[0])
+    pick = ranked[len(ranked) // 2]  # the median dataset (upper median if even)
+    if pick[2] is None:
+        pick = next(r for r in reversed(ranked) if r[2] is not None) if any(r[2] for r in runs) else None
+    if pick is None:
+        raise RuntimeError(f"no dataset of {method} {sensor} l0={fixation} gave a controller")
+    _, k, d, rec, model = pick
+    rec["max_angle_deg"] = max_angle(d.K, fixation, sensor) if rec["stable_with_true"] else 0.0
+    rewards = [r[0] for r in sorted(runs, key=lambda r: r[1])]
     record = {"fixation": fixation, "sensor": sensor, "method": method, "samples": budget,
-              "dataset": k, **rec, "max_angle_deg": angle,
-              "angles_all_datasets_deg": angles,
-              "angle_quartiles_deg": [float(np.percentile(angles, q)) for q in (25, 50, 75)],
-              "model": model.to_dict(), "bags": os.path.relpath(cell_bags(root, sensor, fixation), ROOT),
+              "dataset": k, **rec,
+              "mean_reward_all_datasets": rewards,
+              "mean_reward_quartiles": [float(np.percentile(rewards, q)) for q in (25, 50, 75)],
+              "eval_episodes": episodes, "model": model.to_dict(),
+              "bags": os.path.relpath(cell_bags(root, sensor, fixation), ROOT),
               "seed": seed, "command": command}
     path = os.path.join(out_dir, os.path.basename(controller_path(sensor, fixation, method)))
     save_controller(path, d.K, record)
@@ -98,6 +117,7 @@ def main(argv=None) -> int:
     ap.add_argument("--datasets", type=int, default=7, help="random datasets; the median one ships")
     ap.add_argument("--epsilon", default="auto", help="'auto', 'paper' or a number")
     ap.add_argument("--epsilon-grid", type=float, nargs="+", default=list(EPSILON_GRID))
+    ap.add_argument("--eval-episodes", type=int, default=20, help="episodes scoring each controller")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--out", default=CONTROLLER_DIR)
@@ -116,9 +136,12 @@ def main(argv=None) -> int:
                          f"--fixations {f:g} --sensors {sensor}")
         if a.epsilon == "auto":
             if sensor not in chosen:
-                eps, scores = choose_epsilon(a.bags_root, sensor, a.samples, a.epsilon_grid, a.seed)
-                chosen[sensor] = {"epsilon": eps, "scores": scores, "criterion":
-                                  "largest max stabilized angle, ARXHK on l0 = 1.0 data", "command": command}
+                eps, scores = choose_epsilon(a.bags_root, sensor, a.methods, a.samples, a.epsilon_grid,
+                                             a.seed, a.eval_episodes)
+                chosen[sensor] = {"epsilon": eps, "scores": scores, "methods": a.methods,
+                                  "criterion": f"best mean reward over {a.eval_episodes} episodes, "
+                                               f"averaged over the methods' models of l0 = 1.0 data",
+                                  "command": command}
                 with open(eps_path, "w") as fh:
                     json.dump(chosen, fh, indent=1)
             eps = chosen[sensor]["epsilon"]
@@ -129,12 +152,14 @@ def main(argv=None) -> int:
         for f in a.fixations:
             for method in a.methods:
                 path, rec = ship_cell(a.bags_root, sensor, f, method, a.samples, a.datasets, eps,
-                                      a.seed, a.out, command)
+                                      a.seed, a.out, command, a.eval_episodes)
                 print(f"{method:9s} {sensor:5s} l0={f:.2f} eps={eps:g}: gamma {rec['gamma']:.1f}  "
-                      f"||T|| {rec['hinf_T']:.3f} (bound {rec['bound']:.3f})  max angle "
-                      f"{rec['max_angle_deg']:.2f} deg  -> {os.path.relpath(path, ROOT)}", file=sys.stderr)
-                results.append({k: rec[k] for k in ("fixation", "sensor", "method", "samples", "epsilon",
-                                                    "gamma", "hinf_T", "bound", "max_angle_deg")})
+                      f"||T|| {rec['hinf_T']:.3f} (bound {rec['bound']:.3f})  reward "
+                      f"{rec['score']['mean_reward']:.0f} (datasets' median {rec['mean_reward_quartiles'][1]:.0f})"
+                      f"  max angle {rec['max_angle_deg']:.2f} deg  -> {os.path.relpath(path, ROOT)}", file=sys.stderr)
+                results.append({**{k: rec[k] for k in ("fixation", "sensor", "method", "samples", "epsilon",
+                                                       "gamma", "hinf_T", "bound", "max_angle_deg")},
+                                "mean_reward": rec["score"]["mean_reward"]})
     print(json.dumps(results))
     return 0
 

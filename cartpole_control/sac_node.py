@@ -1,0 +1,35 @@
+"""SAC controller node: a trained policy on the last 200 fixation estimates.
+
+Parameters: ``policy_path`` (an SB3 .zip from scripts/train_sac.py), or ``sensor`` and
+``fixation`` to pick the shipped one (cartpole_control/policies/sac_<sensor>_l0_<l0>.zip);
+``force_limit`` [N]. The history is cleared at every episode start; actions are the policy's
+mean (deterministic evaluation). A missing or incompatible policy exits with code 2.
+"""
+import sys
+
+import torch
+
+from cartpole_sim.model import check_fixation
+
+from .controller_node import run
+from .sac import SacController, policy_path
+
+
+def make(node) -> SacController:
+    node.declare_parameter("policy_path", "")
+    node.declare_parameter("sensor", "true")
+    node.declare_parameter("fixation", 1.0)
+    node.declare_parameter("force_limit", 10.0)
+    g = lambda name: node.get_parameter(name).value  # noqa: E731
+    sensor = "true" if g("sensor") is True else str(g("sensor"))
+    torch.set_num_threads(1)
+    return SacController.load(g("policy_path") or policy_path(sensor, check_fixation(g("fixation"))),
+                              g("force_limit"))
+
+
+def main(args=None) -> int:
+    return run("sac_controller", make, "fixation", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

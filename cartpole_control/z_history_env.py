@@ -1,0 +1,58 @@
+"""Gymnasium env for SAC: observation = the last 200 perceived z, action = force.
+
+The env runs the project's Simulation (physics, camera, episode rules) and the same
+FixationEstimator as the perception node (true z, or the shipped depth / RGB CNN on rendered
+images), so what is trained is what the graph deploys. Action: a in [-1, 1], force = 10 a N
+(SB3's SAC squashes to [-1, 1]); reward 1 per step survived (a failing step earns 0);
+terminated at |h| > 0.6 m or |theta| > 15 deg, truncated at 500 steps.
+"""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from cartpole_perception.estimator import FixationEstimator
+from cartpole_sim.episode import MAX_STEPS
+from cartpole_sim.model import CartpoleParams
+from cartpole_sim.simulation import Simulation
+
+from .z_history import HISTORY, ZHistory
+
+
+class ZHistoryEnv(gym.Env):
+    metadata = {"render_modes": []}
+
+    def __init__(self, sensor: str = "true", fixation_m: float = 1.0, history: int = HISTORY,
+                 params: CartpoleParams = CartpoleParams(), estimator: FixationEstimator | None = None) -> None:
+        self.sim = Simulation(params, fixation_m, render=() if sensor == "true" else (sensor,))
+        self.estimator = estimator or FixationEstimator(sensor, fixation_m)
+        self.history = ZHistory(history)
+        self.force_scale_n = params.force_limit_n
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(history,), dtype=np.float32)
+
+    def _observe(self) -> np.ndarray:
+        return self.history.push(self.estimator.from_frame(self.sim.observe())).copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.sim.seed(seed)
+        self.history.clear()
+        self.sim.start_episode(None if options is None else options.get("state"))
+        return self._observe(), {}
+
+    def step(self, action):
+        a = float(np.clip(np.asarray(action, np.float64).reshape(-1)[0], -1.0, 1.0))
+        before = self.sim.steps
+        reason = self.sim.step(self.force_scale_n * a)
+        obs = self._observe()
+        info = {"steps": self.sim.steps}
+        if reason is not None:
+            info["end_reason"] = reason
+        return obs, float(self.sim.steps - before), reason is not None and reason != MAX_STEPS, \
+            reason == MAX_STEPS, info
+
+    def close(self) -> None:
+        self.sim.close()

@@ -1,0 +1,215 @@
+#!/usr/bin/env python3
+"""Train SAC policies on the perceived z history (paper Sec. 3.2, Appendix F), one cell or many.
+
+A cell is a fixation l0 and a sensor (true | depth | rgb). The env (cartpole_control/
+z_history_env.py) runs the project's sim and the shipped perception model for that cell, so the
+policy trains on what the graph deploys. Appendix F: alpha = 0.2 (0.01 for RGB), tau = 0.005,
+gamma = 0.99, lr = 3e-4, Adam, actor and critics 256-256 ReLU; reward 1 per step survived,
+episodes of at most 500 steps; up to --max-episodes (paper: 10,000) and --steps env steps.
+
+Early stopping: once the last 20 training episodes average >= 495, the policy is evaluated
+deterministically on 20 episodes; at >= 490 training stops. Runs resume: every
+--checkpoint-every steps the model and replay buffer go to DATA/<cell>/ with the episode log
+(episodes.csv: episode, env_steps, reward, wall_s); a rerun continues from there. The policy
+ships to cartpole_control/policies/sac_<sensor>_l0_<l0>.zip with .json metadata (command,
+seed, budget, steps and wall time used, evaluation) and a .png learning curve.
+
+Long runs belong in the background:
+  nohup python scripts/train_sac.py --fixations 1.0 --sensors true > logs/sac.log 2>&1 &
+
+Examples:
+  python scripts/train_sac.py --fixations 1.0 --sensors true --steps 100000
+  python scripts/train_sac.py --fixations 1.0 0.9 --sensors true depth --steps 300000 --seed 1
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from stable_baselines3 import SAC  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from cartpole_control.sac import SacController, policy_path  # noqa: E402
+from cartpole_control.rollout import evaluate  # noqa: E402
+from cartpole_control.z_history_env import ZHistoryEnv  # noqa: E402
+
+ALPHA = {"true": 0.2, "depth": 0.2, "rgb": 0.01}  # Appendix F
+
+
+class Progress(BaseCallback):
+    """Episode log (CSV), progress bar, checkpoints, early stopping."""
+
+    def __init__(self, cell_dir, total, max_episodes, checkpoint_every, evaluate_fn, log_every=20):
+        super().__init__()
+        self.cell_dir, self.total, self.max_episodes = cell_dir, total, max_episodes
+        self.checkpoint_every, self.evaluate_fn = checkpoint_every, evaluate_fn
+        self.csv_path = os.path.join(cell_dir, "episodes.csv")
+        self.rewards = []
+        if os.path.exists(self.csv_path):
+            with open(self.csv_path) as f:
+                self.rewards = [float(r["reward"]) for r in csv.DictReader(f)]
+        self.t0 = time.monotonic()
+        self.wall_before = 0.0
+        self.bar = None
+        self.stopped_early = None
+        self.last_eval_at = -1
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.total, initial=self.model.num_timesteps, unit="step", desc="sac")
+        meta = os.path.join(self.cell_dir, "progress.json")
+        if os.path.exists(meta):
+            self.wall_before = json.load(open(meta)).get("wall_s", 0.0)
+
+    def wall(self) -> float:
+        return self.wall_before + time.monotonic() - self.t0
+
+    def _on_step(self) -> bool:
+        self.bar.update(1)
+        for info, done in zip(self.locals["infos"], self.locals["dones"]):
+            if done:
+                self.rewards.append(float(info.get("steps", 0)))
+                new = not os.path.exists(self.csv_path)
+                with open(self.csv_path, "a", newline="") as f:
+                    w = csv.writer(f)
+                    if new:
+                        w.writerow(["episode", "env_steps", "reward", "wall_s"])
+                    w.writerow([len(self.rewards), self.model.num_timesteps, self.rewards[-1], f"{self.wall():.1f}"])
+                recent = self.rewards[-20:]
+                self.bar.set_postfix(episodes=len(self.rewards), recent=f"{np.mean(recent):.0f}")
+                if len(recent) == 20 and np.mean(recent) >= 495 and len(self.rewards) - self.last_eval_at >= 20:
+                    self.last_eval_at = len(self.rewards)
+                    ev = self.evaluate_fn(self.model)
+                    if ev["mean_reward"] >= 490:
+                        self.stopped_early = {"at_steps": self.model.num_timesteps, "episodes": len(self.rewards),
+                                              "evaluation": ev}
+                        return False
+        if self.model.num_timesteps % self.checkpoint_every == 0:
+            self.checkpoint()
+        return len(self.rewards) < self.max_episodes
+
+    def checkpoint(self) -> None:
+        self.model.save(os.path.join(self.cell_dir, "checkpoint.zip"))
+        self.model.save_replay_buffer(os.path.join(self.cell_dir, "replay.pkl"))
+        with open(os.path.join(self.cell_dir, "progress.json"), "w") as f:
+            json.dump({"env_steps": self.model.num_timesteps, "episodes": len(self.rewards), "wall_s": self.wall()}, f)
+
+    def _on_training_end(self) -> None:
+        self.checkpoint()
+        self.bar.close()
+
+
+def plot_curve(csv_path: str, png: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(csv_path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return
+    steps = np.array([float(r["env_steps"]) for r in rows])
+    rew = np.array([float(r["reward"]) for r in rows])
+    run = np.convolve(rew, np.ones(20) / 20, mode="valid") if len(rew) >= 20 else rew
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    axes[0].plot(np.arange(1, len(rew) + 1), rew, alpha=0.3)
+    axes[0].plot(np.arange(len(rew) - len(run) + 1, len(rew) + 1), run)
+    axes[0].set_xlabel("episode")
+    axes[1].plot(steps, rew, alpha=0.3)
+    axes[1].plot(steps[len(steps) - len(run):], run)
+    axes[1].set_xlabel("env steps")
+    for ax in axes:
+        ax.set_ylabel("episode reward")
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
+def train_cell(sensor, l0, a, command) -> dict:
+    cell_dir = os.path.join(a.data_dir, f"{sensor}_l0_{l0:.2f}_seed{a.seed}")
+    os.makedirs(cell_dir, exist_ok=True)
+    env = ZHistoryEnv(sensor, l0)
+    env.reset(seed=a.seed)
+    ckpt = os.path.join(cell_dir, "checkpoint.zip")
+    if os.path.exists(ckpt) and not a.fresh:
+        model = SAC.load(ckpt, env=env, device="cpu")
+        model.load_replay_buffer(os.path.join(cell_dir, "replay.pkl"))
+        print(f"resuming {cell_dir} at {model.num_timesteps} steps", file=sys.stderr)
+    else:
+        model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=min(a.steps, 1_000_000),
+                    batch_size=256, tau=0.005, gamma=0.99, ent_coef=ALPHA[sensor],
+                    learning_starts=a.learning_starts, policy_kwargs={"net_arch": [256, 256]},
+                    seed=a.seed, device="cpu")
+    eval_env = ZHistoryEnv(sensor, l0, estimator=env.estimator)
+    eval_env.sim.seed(a.seed + 10_000)
+
+    def eval_fn(m):
+        ctrl = SacController(m)
+        return {k: v for k, v in evaluate(eval_env.sim, ctrl, eval_env.estimator, 20).items() if k != "rewards"}
+
+    cb = Progress(cell_dir, a.steps, a.max_episodes, a.checkpoint_every, eval_fn)
+    remaining = a.steps - model.num_timesteps
+    if remaining > 0 and len(cb.rewards) < a.max_episodes:
+        model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
+    final = cb.stopped_early["evaluation"] if cb.stopped_early else eval_fn(model)
+    out = policy_path(sensor, l0)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    model.save(out)
+    plot_curve(cb.csv_path, os.path.splitext(out)[0] + ".png", f"SAC {sensor}, l0 = {l0}")
+    meta = {"sensor": sensor, "fixation": l0, "seed": a.seed, "command": command,
+            "budget": {"env_steps": a.steps, "max_episodes": a.max_episodes},
+            "paper_budget": {"max_episodes": 10000, "steps_to_converge": "over 500k (Fig. 5)"},
+            "env_steps": int(model.num_timesteps), "episodes": len(cb.rewards), "wall_s": cb.wall(),
+            "stopped_early": cb.stopped_early, "evaluation": final,
+            "hyperparameters": {"alpha": ALPHA[sensor], "tau": 0.005, "gamma": 0.99, "lr": 3e-4,
+                                "net_arch": [256, 256], "batch_size": 256, "history": env.observation_space.shape[0]},
+            "machine": f"{platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}",
+            "training_log": os.path.relpath(cb.csv_path, ROOT)}
+    with open(os.path.splitext(out)[0] + ".json", "w") as f:
+        json.dump(meta, f, indent=1)
+    import shutil
+
+    shutil.copy(cb.csv_path, os.path.splitext(out)[0] + "_episodes.csv")
+    env.close()
+    eval_env.close()
+    return {"fixation": l0, "sensor": sensor, "env_steps": meta["env_steps"], "episodes": meta["episodes"],
+            "wall_s": meta["wall_s"], "mean_reward": final["mean_reward"], "success_rate": final["success_rate"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
+    ap.add_argument("--sensors", nargs="+", choices=("true", "depth", "rgb"), default=["true"])
+    ap.add_argument("--steps", type=int, default=200_000, help="env-step budget per cell")
+    ap.add_argument("--max-episodes", type=int, default=10_000, help="paper: 10,000")
+    ap.add_argument("--learning-starts", type=int, default=1000)
+    ap.add_argument("--checkpoint-every", type=int, default=10_000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
+    ap.add_argument("--data-dir", default=os.path.join(ROOT, "data", "sac"))
+    a = ap.parse_args(argv)
+    if a.steps < 1 or a.max_episodes < 1 or a.checkpoint_every < 1:
+        ap.error("--steps, --max-episodes and --checkpoint-every must be >= 1")
+    if any(not 0 < f <= 1.0 for f in a.fixations):
+        ap.error("fixations must be in (0, 1]")
+    torch.set_num_threads(1)
+    command = " ".join(["python", "scripts/train_sac.py"] + (argv if argv is not None else sys.argv[1:]))
+    results = [train_cell(s, f, a, command) for f in a.fixations for s in a.sensors]
+    print(json.dumps(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

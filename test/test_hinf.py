@@ -1,0 +1,108 @@
+"""H-infinity synthesis (bounded time, Theorem 1 respected), the run-time controller, the node."""
+import multiprocessing as mp
+import time
+
+import control
+import numpy as np
+import pytest
+
+from cartpole_control import hinf_synthesis as hs
+from cartpole_control.hinf import HinfController, save_controller
+from cartpole_control.limits import discrete_plant, poles_and_zeros, theorem1_bound
+from cartpole_control.sysid.linear_model import LinearModel
+from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
+
+
+def true_model(l0: float) -> LinearModel:
+    A, B = zoh_discretization(CartpoleParams())
+    return LinearModel(A, B, output_matrix(l0))
+
+
+def _synth(q, l0, eps):
+    d = hs.synthesize(true_model(l0), eps)
+    q.put((d.gamma, d.synthesis_s))
+
+
+def test_synthesis_returns_in_bounded_time():
+    """In a child process with a hard 60 s limit (hinfsyn on the discrete plant ran > 10 min)."""
+    q = mp.get_context("spawn").Queue()
+    p = mp.get_context("spawn").Process(target=_synth, args=(q, 0.7, 5e-3))
+    t0 = time.monotonic()
+    p.start()
+    p.join(60)
+    if p.is_alive():
+        p.kill()
+        pytest.fail("H-infinity synthesis did not return within 60 s")
+    gamma, took = q.get(timeout=5)
+    assert np.isfinite(gamma) and took < 10, (gamma, took)
+    assert time.monotonic() - t0 < 60
+
+
+@pytest.mark.parametrize("l0", [1.0, 0.8, 0.7])
+def test_design_is_stable_and_respects_theorem_1(l0):
+    """Designed on the true ZOH model: internally stable, and ||T||_inf is at least the
+    Theorem 1 bound, as it must be for every stabilizing controller."""
+    m = true_model(l0)
+    d = hs.synthesize(m, 5e-3)
+    checks = hs.check(d, m, discrete_plant(l0))
+    assert checks["stable_with_model"] and checks["stable_with_true"]
+    bound = theorem1_bound(*poles_and_zeros(l0))
+    assert checks["hinf_T_true"] >= bound * (1 - 1e-3), (checks["hinf_T_true"], bound)
+
+
+def test_gamma_is_near_optimal():
+    """No admissible controller 2% below the returned gamma; the returned one achieves it."""
+    m = true_model(0.8)
+    d = hs.synthesize(m, 5e-3)
+    P = hs.generalized_plant(m, 5e-3)
+    cl = hs.lft_lower(P, d.K)
+    assert hs.is_stable(cl) and hs.hinf_norm(cl) <= d.gamma * (1 + 1e-6)
+    K = hs._sb10dd(P, 0.98 * d.gamma)
+    if K is not None:
+        cl2 = hs.lft_lower(P, K)
+        assert not hs.is_stable(cl2) or hs.hinf_norm(cl2) > 0.98 * d.gamma
+
+
+def test_hinf_norm_matches_a_closed_form():
+    """|1 / (z - a)| peaks at z = 1 (a > 0): 1 / (1 - a)."""
+    sys = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.02)
+    assert hs.hinf_norm(sys) == pytest.approx(2.0, rel=1e-6)
+
+
+def test_controller_runs_the_state_space_recursion_resets_and_saturates(tmp_path):
+    d = hs.synthesize(true_model(0.9), 5e-3)
+    path = tmp_path / "k.json"
+    save_controller(str(path), d.K, {"gamma": d.gamma})
+    c = HinfController.from_file(str(path), force_limit_n=1e9)
+    y = 1e-4 * np.sin(np.arange(50) / 3.0)
+    ours = np.array([c.act(v) for v in y])
+    ref = control.forced_response(d.K, T=np.arange(50) * 0.02, U=y).outputs.reshape(-1)
+    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-12)
+    c.reset()
+    assert c.act(y[0]) == pytest.approx(ref[0])  # state zeroed: the same first answer
+    sat = HinfController.from_file(str(path), force_limit_n=10.0)
+    assert abs(sat.act(1.0)) == 10.0  # a 1 m reading is far outside the linear range
+
+
+def test_hinf_node_balances_in_the_graph_at_l0_1_on_true_z(domain_id):
+    """The shipped controller for l0 = 1.0, true z, as a real process in the lockstep graph,
+    from the paper's initial states (U[-0.05, 0.05]^4)."""
+    from cartpole_sim.graph import GraphSpec, run_graph
+
+    res = run_graph(GraphSpec(controller="hinf", sensor="true", fixation=1.0, episodes=10, seed=7,
+                              domain_id=domain_id), timeout_s=240)
+    assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0
+    assert res["success_rate"] >= 0.8, res
+    assert res["mean_reward"] >= 450, res
+
+
+def test_hinf_node_without_a_controller_file_fails_with_the_command(domain_id):
+    import subprocess
+    import sys
+
+    from cartpole_sim.graph import ROOT, graph_env
+
+    p = subprocess.run([sys.executable, "-m", "cartpole_control.hinf_node", "--ros-args", "-p", "fixation:=0.55"],
+                       env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert "hinf_n4sid_true_l0_0.55.json" in p.stderr and "scripts/synthesize.py" in p.stderr, p.stderr
