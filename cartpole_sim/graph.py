@@ -25,6 +25,7 @@ CONTROLLERS = {
     "lqr": ("cartpole_control.lqr_node", "joint_states"),
     "hinf": ("cartpole_control.hinf_node", "fixation"),
     "excitation": ("cartpole_control.excitation_node", "fixation"),
+    "sac": ("cartpole_control.sac_node", "fixation"),
 }
 SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
 IMAGE_KINDS = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
@@ -128,7 +129,7 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
     if spec.controller == "lqr":
         ctrl["pole_model"] = spec.pole_model
-    if spec.controller == "hinf":
+    if spec.controller in ("hinf", "sac"):
         ctrl.setdefault("sensor", spec.sensor)
         ctrl.setdefault("fixation", float(spec.fixation))
     if spec.controller == "excitation":

@@ -149,7 +149,7 @@ def train_cell(sensor, l0, a, command) -> dict:
         print(f"resuming {cell_dir} at {model.num_timesteps} steps", file=sys.stderr)
     else:
         model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=min(a.steps, 1_000_000),
-                    batch_size=256, tau=0.005, gamma=0.99, ent_coef=ALPHA[sensor],
+                    batch_size=a.batch_size, tau=0.005, gamma=0.99, ent_coef=ALPHA[sensor],
                     learning_starts=a.learning_starts, policy_kwargs={"net_arch": [256, 256]},
                     seed=a.seed, device="cpu")
     eval_env = ZHistoryEnv(sensor, l0, estimator=env.estimator)
@@ -174,7 +174,7 @@ def train_cell(sensor, l0, a, command) -> dict:
             "env_steps": int(model.num_timesteps), "episodes": len(cb.rewards), "wall_s": cb.wall(),
             "stopped_early": cb.stopped_early, "evaluation": final,
             "hyperparameters": {"alpha": ALPHA[sensor], "tau": 0.005, "gamma": 0.99, "lr": 3e-4,
-                                "net_arch": [256, 256], "batch_size": 256, "history": env.observation_space.shape[0]},
+                                "net_arch": [256, 256], "batch_size": a.batch_size, "history": env.observation_space.shape[0]},
             "machine": f"{platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}",
             "training_log": os.path.relpath(cb.csv_path, ROOT)}
     with open(os.path.splitext(out)[0] + ".json", "w") as f:
@@ -195,6 +195,9 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=200_000, help="env-step budget per cell")
     ap.add_argument("--max-episodes", type=int, default=10_000, help="paper: 10,000")
     ap.add_argument("--learning-starts", type=int, default=1000)
+    ap.add_argument("--batch-size", type=int, default=256,
+                    help="SAC minibatch (not in Appendix F; SB3's default 256; each update costs "
+                         "about batch x 0.35 MFLOP, so 64 trains ~3x faster on a CPU)")
     ap.add_argument("--checkpoint-every", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
