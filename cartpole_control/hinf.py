@@ -14,14 +14,41 @@ import os
 import numpy as np
 
 CONTROLLER_DIR = os.path.join(os.path.dirname(__file__), "controllers")
-# The identification method whose controllers the graph uses by default: the best-scoring of
-# the three on our data (README, "H-infinity"); the others ship too and are one parameter away.
-DEFAULT_METHOD = "n4sid"
+METHODS = ("fullstate", "arxhk", "n4sid")
+# What the graph uses by default: per cell, the shipped controller (of any identification
+# method) with the best validation score recorded by scripts/synthesize.py (mean reward on
+# the scoring episodes, seed design.EVAL_SEED, never a sweep's seeds). Every method ships and
+# is one parameter away.
+DEFAULT_METHOD = "best"
 
 
-def controller_path(sensor: str, fixation_m: float, method: str = DEFAULT_METHOD) -> str:
-    """Where the shipped controller for (sensor, l0, identification method) lives."""
-    return os.path.join(CONTROLLER_DIR, f"hinf_{method}_{sensor}_l0_{fixation_m:.2f}.json")
+def controller_path(sensor: str, fixation_m: float, method: str = DEFAULT_METHOD,
+                    directory: str = CONTROLLER_DIR) -> str:
+    """Where the shipped controller for (sensor, l0, identification method) lives.
+
+    method "best" picks among the cell's shipped files the one of highest recorded score; with
+    none shipped it names the N4SID path (which then does not exist).
+    """
+    if method == "best":
+        return best_controller_path(sensor, fixation_m, directory)
+    if method not in METHODS:
+        raise ValueError(f"method must be 'best' or one of {METHODS}, got {method!r}")
+    return os.path.join(directory, f"hinf_{method}_{sensor}_l0_{fixation_m:.2f}.json")
+
+
+def best_controller_path(sensor: str, fixation_m: float, directory: str = CONTROLLER_DIR) -> str:
+    """The cell's shipped controller with the best recorded score (ties: first in METHODS)."""
+    best, best_score = None, -1.0
+    for m in METHODS:
+        path = controller_path(sensor, fixation_m, m, directory)
+        try:
+            with open(path) as f:
+                score = float(json.load(f).get("score", {}).get("mean_reward", 0.0))
+        except (OSError, ValueError):
+            continue
+        if score > best_score:
+            best, best_score = path, score
+    return best or controller_path(sensor, fixation_m, "n4sid", directory)
 
 
 class HinfController:

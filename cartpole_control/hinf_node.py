@@ -1,8 +1,9 @@
 """H-infinity controller node: loads a saved controller and answers each fixation with a force.
 
 Parameters: ``controller_path`` (a JSON file from scripts/synthesize.py), or ``sensor``,
-``fixation`` and ``method`` (fullstate | arxhk | n4sid) to pick the shipped one
-(cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json); ``force_limit`` [N].
+``fixation`` and ``method`` (best | fullstate | arxhk | n4sid) to pick the shipped one
+(cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json; "best": the cell's
+best-scoring one, see hinf.DEFAULT_METHOD); ``force_limit`` [N].
 """
 import os
 import sys
@@ -25,7 +26,8 @@ def make(node) -> HinfController:
     if not os.path.exists(path):
         raise FileNotFoundError(
             f"no H-infinity controller at {path}. Make it with: python scripts/synthesize.py "
-            f"--fixations {g('fixation'):g} --sensors {sensor} --methods {g('method')}")
+            f"--fixations {g('fixation'):g} --sensors {sensor} --methods "
+            f"{'n4sid' if g('method') == 'best' else g('method')}")
     return HinfController.from_file(path, g("force_limit"))
 
 

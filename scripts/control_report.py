@@ -8,6 +8,15 @@ Fig. 4: ARXHK sample complexity - the maximum stabilized angle against the ident
 budget (100 to 20,000 samples), median and quartiles over --datasets random datasets, per
 fixation, one panel per observation.
 
+Identification check: per fixation, the poles and zeros of each method's model (20,000
+samples of true-z data, dataset 0) beside the analytic ones of the ZOH linearization
+(ident.md).
+
+Noise study (beyond the paper): the same true-z bags with white noise of --noise-sigmas [m]
+added to z, ARXHK and N4SID at 20,000 samples on --noise-datasets datasets: how many of the
+resulting controllers are internally stable with the true plant. It measures how much
+perception error identification tolerates (our CNNs err by 12-53 mm RMS, the paper's 0.5-4 mm).
+
 Every design is checked (internal stability with the model and the true ZOH plant) and
 carries gamma, ||T||_inf with the true plant and the Theorem 1 bound. Results are cached in
 OUT/cache.jsonl as they are computed, so an interrupted report resumes. epsilon per sensor is
@@ -34,11 +43,13 @@ from tqdm import tqdm  # noqa: E402
 from cartpole_control.design import design, identify, max_angle  # noqa: E402
 from cartpole_control.hinf import CONTROLLER_DIR  # noqa: E402
 from cartpole_control.hinf_synthesis import PAPER_EPSILON  # noqa: E402
-from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
+from cartpole_control.limits import poles_and_zeros  # noqa: E402
+from cartpole_control.sysid.trajectories import Trajectory, from_bags, total_samples  # noqa: E402
 
 BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix D
 PAPER = os.path.join(ROOT, "..", "shared", "paper", "results.json")
 TAB2_TRAJECTORIES = 100
+NOISE_SIGMAS_M = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.013)
 
 
 def paper_tab2() -> dict:
@@ -98,6 +109,60 @@ def evaluate(cache, trajs, method, fixation, samples, dataset, epsilon, sensors,
     return row
 
 
+def roots(values) -> str:
+    out = []
+    for r in sorted(np.asarray(values, complex), key=lambda c: (c.real, c.imag)):
+        out.append(f"{r.real:+.3f}{r.imag:+.3f}j" if abs(r.imag) > 1e-6 else f"{r.real:+.3f}")
+    return " ".join(out)
+
+
+def ident_rows(trajs, fixation) -> list[str]:
+    """Markdown rows: the analytic ZOH roots and each method's on 20,000 true-z samples."""
+    p, q = poles_and_zeros(fixation)
+    rows = [f"| {fixation:.1f} | analytic (ZOH) | {roots(p)} | {roots(q)} |"]
+    for m in ("fullstate", "arxhk", "n4sid"):
+        model = identify(trajs, m, fixation, min(20000, total_samples(trajs)), 0)
+        rows.append(f"| {fixation:.1f} | {m} | {roots(model.poles())} | {roots(model.zeros())} |")
+    return rows
+
+
+def noise_design(cache, trajs, method, fixation, sigma_m, dataset, epsilon) -> dict:
+    """One design (cached) on true-z data with white noise of sigma_m [m] added to z."""
+    key = f"noise|{method}|{fixation:.2f}|{sigma_m:g}|{dataset}|{epsilon:g}"
+    row = cache.get(key)
+    if row is not None:
+        return row
+    rng = np.random.default_rng(1000 + dataset)
+    noisy = [Trajectory(t.state, t.z + sigma_m * rng.standard_normal(len(t.z)), t.u) for t in trajs]
+    model = identify(noisy, method, fixation, min(20000, total_samples(trajs)), dataset)
+    row = {"key": key, "fixation": fixation, "method": method, "sigma_m": sigma_m, "dataset": dataset}
+    try:
+        _, rec = design(model, epsilon, fixation)
+        row.update({"stable_with_true": rec["stable_with_true"], "hinf_T": rec["hinf_T"], "gamma": rec["gamma"]})
+    except RuntimeError as e:
+        row.update({"stable_with_true": False, "hinf_T": None, "gamma": None, "error": str(e)})
+    cache.put(row)
+    return row
+
+
+def noise_table(rows, fixations, sigmas) -> str:
+    head = "| l0 | method | " + " | ".join(f"{1000 * s:g} mm" for s in sigmas) + " |"
+    lines = [head, "|---|---|" + "---|" * len(sigmas)]
+    for f in fixations:
+        for m in ("arxhk", "n4sid"):
+            cells = []
+            for s in sigmas:
+                rs = [r for r in rows if r["fixation"] == f and r["method"] == m and r["sigma_m"] == s]
+                if not rs:
+                    cells.append("-")
+                    continue
+                ok = [r for r in rs if r["stable_with_true"]]
+                t = f" (||T|| {np.median([r['hinf_T'] for r in ok]):.1f})" if ok else ""
+                cells.append(f"{len(ok)}/{len(rs)}{t}")
+            lines.append(f"| {f:.1f} | {m} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def plot_fig4(rows, fixations, sensors, path):
     import matplotlib
 
@@ -137,6 +202,9 @@ def main(argv=None) -> int:
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "control"))
     ap.add_argument("--skip-fig4", action="store_true")
+    ap.add_argument("--noise-sigmas", type=float, nargs="*", default=list(NOISE_SIGMAS_M),
+                    help="noise study: white-noise std on z [m] (none: skip the study)")
+    ap.add_argument("--noise-datasets", type=int, default=5)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
@@ -148,7 +216,12 @@ def main(argv=None) -> int:
     jobs = [("tab2", f, None) for f in a.fixations]
     if not a.skip_fig4:
         jobs += [("fig4", f, s) for s in a.sensors for f in a.fixations]
+    jobs += [("noise", f, None) for f in a.fixations] if a.noise_sigmas else []
+    jobs += [("ident", f, None) for f in a.fixations]
+    ident = ["| l0 | model | poles | zeros |", "|---|---|---|---|"]
     total = len(a.fixations) * 2 + (0 if a.skip_fig4 else len(a.sensors) * len(a.fixations) * len(a.budgets) * a.datasets)
+    total += len(a.fixations) * 2 * len(a.noise_sigmas) * a.noise_datasets
+    noise_rows = []
     bar = tqdm(total=total, desc="designs", unit="design")
     for kind, f, s in jobs:
         cell = os.path.join(a.bags_root, f"{s or 'true'}_l0_{f:.2f}")
@@ -156,6 +229,16 @@ def main(argv=None) -> int:
             print(f"control_report: no data in {cell} (scripts/collect_sysid.py); skipped", file=sys.stderr)
             continue
         trajs = from_bags([cell])
+        if kind == "ident":
+            ident += ident_rows(trajs, f)
+            continue
+        if kind == "noise":
+            for m in ("arxhk", "n4sid"):
+                for sigma in a.noise_sigmas:
+                    for k in range(a.noise_datasets):
+                        noise_rows.append(noise_design(cache, trajs, m, f, sigma, k, eps["true"]))
+                        bar.update(1)
+            continue
         if kind == "tab2":
             r = evaluate(cache, trajs, "fullstate", f, None, 0, eps["true"], a.sensors, "true",
                          a.iterations, trajectories=TAB2_TRAJECTORIES)
@@ -189,6 +272,16 @@ def main(argv=None) -> int:
     with open(os.path.join(a.out, "tab2.md"), "w") as fh:
         fh.write("Maximum stabilized initial angle [deg], ours (paper's in parentheses).\n\n" + table + "\n")
     print(table, file=sys.stderr)
+    with open(os.path.join(a.out, "ident.md"), "w") as fh:
+        fh.write("Poles and zeros of the identified models (20,000 samples of true-z data, dataset 0) "
+                 "beside the analytic ZOH linearization's.\n\n" + "\n".join(ident) + "\n")
+    if noise_rows:
+        nt = noise_table(noise_rows, a.fixations, a.noise_sigmas)
+        with open(os.path.join(a.out, "noise.md"), "w") as fh:
+            fh.write("Controllers internally stable with the true plant, of datasets identified from true z "
+                     "plus white noise (median ||T||inf of the stable ones), 20,000 samples, "
+                     f"epsilon {eps['true']:g}.\n\n" + nt + "\n")
+        print(nt, file=sys.stderr)
     if not a.skip_fig4:
         plot_fig4(rows, a.fixations, a.sensors, os.path.join(a.out, "fig4_arxhk_sample_complexity.png"))
     for r in rows:
@@ -197,7 +290,8 @@ def main(argv=None) -> int:
                         "dataset": r["dataset"], "gamma": r["gamma"], "hinf_T": r["hinf_T"], "bound": r["bound"],
                         "max_angle_deg": ang, "table": "tab2" if r.get("tab2") else "fig4"})
     with open(os.path.join(a.out, "results.json"), "w") as fh:
-        json.dump({"epsilon": eps, "rows": out}, fh, indent=1)
+        json.dump({"epsilon": eps, "rows": out,
+                   "noise_study": [{k: v for k, v in r.items() if k != "key"} for r in noise_rows]}, fh, indent=1)
     if a.json:
         print(json.dumps(out))
     return 0

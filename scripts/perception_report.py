@@ -72,6 +72,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7])
     ap.add_argument("--modalities", nargs="+", choices=("depth", "rgb"), default=["depth", "rgb"])
     ap.add_argument("--images", type=int, default=500, help="fresh evaluation poses per model")
+    ap.add_argument("--out", default=os.path.join(ROOT, "reports", "perception"),
+                    help="writes table.md and results.json here")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     if a.images < 10:
@@ -84,13 +86,19 @@ def main(argv=None) -> int:
                 print(f"perception_report: no model {model_path(m, f)}; skipped", file=sys.stderr)
                 continue
             rows.append(evaluate(m, f, a.images))
-    print("| l0 | modality | nRMSE % (ours) | paper | RMSE mm | bias mm | infer ms | train images x epochs |",
-          file=sys.stderr)
-    print("|---|---|---|---|---|---|---|---|", file=sys.stderr)
+    lines = ["| l0 | modality | nRMSE % (ours) | paper | RMSE mm | bias mm | infer ms | train images x epochs |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        print(f"| {r['fixation']:.1f} | {r['modality']} | {r['nrmse_percent']:.3f} | {r['paper_nrmse_percent']} | "
-              f"{r['rmse_mm']:.1f} | {r['bias_mm']:+.1f} | {r['infer_ms']:.2f} | {r['dataset_size']} x {r['epochs']} |",
-              file=sys.stderr)
+        lines.append(f"| {r['fixation']:.1f} | {r['modality']} | {r['nrmse_percent']:.3f} | {r['paper_nrmse_percent']} | "
+                     f"{r['rmse_mm']:.1f} | {r['bias_mm']:+.1f} | {r['infer_ms']:.2f} | {r['dataset_size']} x {r['epochs']} |")
+    table = "\n".join(lines)
+    print(table, file=sys.stderr)
+    os.makedirs(a.out, exist_ok=True)
+    with open(os.path.join(a.out, "table.md"), "w") as fh:
+        fh.write(f"Fixation-depth error of the shipped CNNs on {a.images} fresh poses per model "
+                 f"(seed {EVAL_SEED}); inference at batch 1, one thread.\n\n" + table + "\n")
+    with open(os.path.join(a.out, "results.json"), "w") as fh:
+        json.dump(rows, fh, indent=1)
     if a.json:
         print(json.dumps(rows))
     return 0

@@ -53,9 +53,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rt-priority", type=int, default=0,
                     help="realtime mode: SCHED_FIFO priority of the nodes, 0 for the default scheduler "
                          "(needs root or CAP_SYS_NICE; the result's 'scheduler' says what ran)")
-    ap.add_argument("--hinf-method", choices=("fullstate", "arxhk", "n4sid"), default=None,
+    ap.add_argument("--hinf-method", choices=("best", "fullstate", "arxhk", "n4sid"), default=None,
                     help="--controller hinf: the identification method of the shipped controller "
-                         "(default: cartpole_control.hinf.DEFAULT_METHOD)")
+                         "(default best: the cell's best-scoring shipped one, cartpole_control/hinf.py)")
     ap.add_argument("--quiet", action="store_true", help="hide the nodes' log lines")
     a = ap.parse_args(argv)
     if a.episodes < 1:

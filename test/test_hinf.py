@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cartpole_control import hinf_synthesis as hs
-from cartpole_control.hinf import HinfController, save_controller
+from cartpole_control.hinf import HinfController, controller_path, save_controller
 from cartpole_control.limits import discrete_plant, poles_and_zeros, theorem1_bound
 from cartpole_control.sysid.linear_model import LinearModel
 from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
@@ -82,6 +82,19 @@ def test_controller_runs_the_state_space_recursion_resets_and_saturates(tmp_path
     assert c.act(y[0]) == pytest.approx(ref[0])  # state zeroed: the same first answer
     sat = HinfController.from_file(str(path), force_limit_n=10.0)
     assert abs(sat.act(1.0)) == 10.0  # a 1 m reading is far outside the linear range
+
+
+def test_best_method_picks_the_cells_highest_recorded_score(tmp_path):
+    d = hs.synthesize(true_model(0.9), 5e-3)
+    for method, reward in (("fullstate", 120.0), ("arxhk", 0.0), ("n4sid", 300.0)):
+        save_controller(str(tmp_path / f"hinf_{method}_depth_l0_0.90.json"), d.K,
+                        {"score": {"mean_reward": reward}})
+    assert controller_path("depth", 0.9, "best", str(tmp_path)).endswith("hinf_n4sid_depth_l0_0.90.json")
+    (tmp_path / "hinf_n4sid_depth_l0_0.90.json").unlink()
+    assert controller_path("depth", 0.9, "best", str(tmp_path)).endswith("hinf_fullstate_depth_l0_0.90.json")
+    assert controller_path("rgb", 0.9, "best", str(tmp_path)).endswith("hinf_n4sid_rgb_l0_0.90.json")  # none
+    with pytest.raises(ValueError):
+        controller_path("depth", 0.9, "lqr", str(tmp_path))
 
 
 def test_hinf_node_balances_in_the_graph_at_l0_1_on_true_z(domain_id):
