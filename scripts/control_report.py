@@ -17,6 +17,14 @@ added to z, ARXHK and N4SID at 20,000 samples on --noise-datasets datasets: how 
 resulting controllers are internally stable with the true plant. It measures how much
 perception error identification tolerates (our CNNs err by 12-53 mm RMS, the paper's 0.5-4 mm).
 
+Closed-loop noise: the cell's default shipped true-z controller run in-process on true z plus
+white noise of --noise-sigmas, --noise-episodes episodes (seed 12345): the perception error a
+controller tolerates once it is designed (closed_loop_noise.md).
+
+Shipped controllers: one row per file in cartpole_control/controllers/ (shipped.md): its
+epsilon, gamma, ||T||_inf with the true plant against the bound, validation reward and
+maximum stabilized angle, and which one the graph uses by default ("best").
+
 Every design is checked (internal stability with the model and the true ZOH plant) and
 carries gamma, ||T||_inf with the true plant and the Theorem 1 bound. Results are cached in
 OUT/cache.jsonl as they are computed, so an interrupted report resumes. epsilon per sensor is
@@ -40,8 +48,10 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_control.design import design, identify, max_angle  # noqa: E402
-from cartpole_control.hinf import CONTROLLER_DIR  # noqa: E402
+from cartpole_control.design import EVAL_SEED, design, identify, max_angle  # noqa: E402
+from cartpole_control.hinf import CONTROLLER_DIR, METHODS, HinfController, controller_path  # noqa: E402
+from cartpole_control.rollout import evaluate as rollout_evaluate  # noqa: E402
+from cartpole_sim.simulation import Simulation  # noqa: E402
 from cartpole_control.hinf_synthesis import PAPER_EPSILON  # noqa: E402
 from cartpole_control.limits import poles_and_zeros  # noqa: E402
 from cartpole_control.sysid.trajectories import Trajectory, from_bags, total_samples  # noqa: E402
@@ -126,6 +136,58 @@ def ident_rows(trajs, fixation) -> list[str]:
     return rows
 
 
+def shipped_table(fixations) -> str:
+    """The shipped controllers' records, one row per (sensor, l0, method)."""
+    lines = ["| sensor | l0 | method | epsilon | gamma | ||T||inf (true plant) | bound | reward (validation) "
+             "| max angle [deg] | default |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for sensor in ("true", "depth", "rgb"):
+        for f in fixations:
+            best = controller_path(sensor, f, "best")
+            for m in METHODS:
+                path = controller_path(sensor, f, m)
+                if not os.path.exists(path):
+                    continue
+                with open(path) as fh:
+                    r = json.load(fh)
+                t = "unstable" if not r["stable_with_true"] else f"{r['hinf_T']:.2f}"
+                lines.append(f"| {sensor} | {f:.1f} | {m} | {r['epsilon']:g} | {r['gamma']:.0f} | {t} | "
+                             f"{r['bound']:.2f} | {r['score']['mean_reward']:.0f} | {r['max_angle_deg']:.2f} | "
+                             f"{'yes' if path == best else ''} |")
+    return "\n".join(lines)
+
+
+class NoisyZ:
+    """True z plus white Gaussian noise of sigma_m [m]: a perception of known error."""
+
+    def __init__(self, sigma_m: float, seed: int) -> None:
+        self.sigma_m, self.rng = float(sigma_m), np.random.default_rng(seed)
+
+    def from_frame(self, frame) -> float:
+        return float(frame.z_m) + self.sigma_m * float(self.rng.standard_normal())
+
+
+def closed_loop_noise(cache, fixation, sigmas, episodes) -> list[dict]:
+    """Mean reward of the cell's default true-z controller against z noise (cached)."""
+    path = controller_path("true", fixation, "best")
+    if not os.path.exists(path):
+        return []
+    rows = []
+    for sigma in sigmas:
+        key = f"closedloop|{os.path.basename(path)}|{sigma:g}|{episodes}"
+        row = cache.get(key)
+        if row is None:
+            sim = Simulation(fixation_m=fixation, seed=EVAL_SEED)
+            try:
+                res = rollout_evaluate(sim, HinfController.from_file(path), NoisyZ(sigma, EVAL_SEED), episodes)
+            finally:
+                sim.close()
+            row = {"key": key, "fixation": fixation, "controller": os.path.basename(path), "sigma_m": sigma,
+                   "mean_reward": res["mean_reward"], "success_rate": res["success_rate"]}
+            cache.put(row)
+        rows.append(row)
+    return rows
+
+
 def noise_design(cache, trajs, method, fixation, sigma_m, dataset, epsilon) -> dict:
     """One design (cached) on true-z data with white noise of sigma_m [m] added to z."""
     key = f"noise|{method}|{fixation:.2f}|{sigma_m:g}|{dataset}|{epsilon:g}"
@@ -205,6 +267,7 @@ def main(argv=None) -> int:
     ap.add_argument("--noise-sigmas", type=float, nargs="*", default=list(NOISE_SIGMAS_M),
                     help="noise study: white-noise std on z [m] (none: skip the study)")
     ap.add_argument("--noise-datasets", type=int, default=5)
+    ap.add_argument("--noise-episodes", type=int, default=20, help="closed-loop noise: episodes per sigma")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
@@ -213,6 +276,7 @@ def main(argv=None) -> int:
     chosen = json.load(open(eps_file)) if os.path.exists(eps_file) else {}
     eps = {s: chosen.get(s, {}).get("epsilon", PAPER_EPSILON[s]) for s in ("true", "depth", "rgb")}
     rows, out = [], []
+    closed = [r for f in a.fixations for r in closed_loop_noise(cache, f, a.noise_sigmas, a.noise_episodes)]
     jobs = [("tab2", f, None) for f in a.fixations]
     if not a.skip_fig4:
         jobs += [("fig4", f, s) for s in a.sensors for f in a.fixations]
@@ -272,9 +336,25 @@ def main(argv=None) -> int:
     with open(os.path.join(a.out, "tab2.md"), "w") as fh:
         fh.write("Maximum stabilized initial angle [deg], ours (paper's in parentheses).\n\n" + table + "\n")
     print(table, file=sys.stderr)
+    with open(os.path.join(a.out, "shipped.md"), "w") as fh:
+        fh.write("The shipped H-infinity controllers (scripts/synthesize.py); reward: mean over the "
+                 "validation episodes (seed 12345) with the cell's perception.\n\n" + shipped_table(a.fixations) + "\n")
     with open(os.path.join(a.out, "ident.md"), "w") as fh:
         fh.write("Poles and zeros of the identified models (20,000 samples of true-z data, dataset 0) "
                  "beside the analytic ZOH linearization's.\n\n" + "\n".join(ident) + "\n")
+    if closed:
+        lines = ["| l0 | controller | " + " | ".join(f"{1000 * s:g} mm" for s in a.noise_sigmas) + " |",
+                 "|---|---|" + "---|" * len(a.noise_sigmas)]
+        for f in a.fixations:
+            rs = [r for r in closed if r["fixation"] == f]
+            if rs:
+                lines.append(f"| {f:.1f} | {rs[0]['controller']} | " + " | ".join(
+                    f"{r['mean_reward']:.0f} ({r['success_rate']:.2f})" for r in rs) + " |")
+        with open(os.path.join(a.out, "closed_loop_noise.md"), "w") as fh:
+            fh.write(f"Mean reward (success rate) over {a.noise_episodes} episodes of the default shipped "
+                     "true-z controller on true z plus white noise of the given standard deviation.\n\n"
+                     + "\n".join(lines) + "\n")
+        print("\n".join(lines), file=sys.stderr)
     if noise_rows:
         nt = noise_table(noise_rows, a.fixations, a.noise_sigmas)
         with open(os.path.join(a.out, "noise.md"), "w") as fh:
@@ -291,6 +371,7 @@ def main(argv=None) -> int:
                         "max_angle_deg": ang, "table": "tab2" if r.get("tab2") else "fig4"})
     with open(os.path.join(a.out, "results.json"), "w") as fh:
         json.dump({"epsilon": eps, "rows": out,
+                   "closed_loop_noise": [{k: v for k, v in r.items() if k != "key"} for r in closed],
                    "noise_study": [{k: v for k, v in r.items() if k != "key"} for r in noise_rows]}, fh, indent=1)
     if a.json:
         print(json.dumps(out))
