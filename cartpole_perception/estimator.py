@@ -59,6 +59,9 @@ class FixationEstimator:
             raise ValueError(f"sensor must be one of {SENSORS}, got {sensor!r}")
         self.sensor, self.fixation_m, self.camera = sensor, float(fixation_m), camera
         self.net = None if sensor == "true" else load_model(sensor, fixation_m, model_file)
+        if self.net is not None:
+            # oneDNN's convolutions run about 10-20% faster on channels-last tensors at batch 1
+            self.net = self.net.to(memory_format=torch.channels_last)
         self.shape = (camera.height, camera.width) if sensor == "depth" else (camera.height, camera.width, 3)
         self.dtype = np.float32 if sensor == "depth" else np.uint8
         self.infer_s_total, self.inferences = 0.0, 0
@@ -75,7 +78,8 @@ class FixationEstimator:
         image = self.check(image)
         t0 = time.perf_counter()
         with torch.inference_mode():
-            z = float(self.net(preprocess(image[None], self.sensor, self.camera))[0])
+            x = preprocess(image[None], self.sensor, self.camera).contiguous(memory_format=torch.channels_last)
+            z = float(self.net(x)[0])
         self.infer_s_total += time.perf_counter() - t0
         self.inferences += 1
         return z

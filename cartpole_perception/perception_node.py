@@ -2,7 +2,8 @@
 
 Parameters: ``sensor`` (true | depth | rgb), ``fixation`` (l0 [m], picks the model),
 ``model_path`` (optional, overrides cartpole_perception/models/<sensor>_l0_<l0>.pt),
-``stats_path`` (optional: counters written there as JSON at exit).
+``stats_path`` (optional: counters written there as JSON at exit), ``torch_threads`` (CNN
+threads, default 1).
 
 ``true`` computes z = h + l0 sin(theta) from the ground-truth joint states, so the noise-free
 case runs through the same graph. ``depth`` (32FC1 metres) and ``rgb`` (rgb8) run the trained
@@ -58,12 +59,17 @@ class PerceptionNode(Node):
         self.declare_parameter("model_path", "", ParameterDescriptor(
             description="CNN checkpoint; default cartpole_perception/models/<sensor>_l0_<l0>.pt"))
         self.declare_parameter("stats_path", "")
+        self.declare_parameter("torch_threads", 1, ParameterDescriptor(
+            description="threads of the CNN; 1 leaves a core to the sim (2: ~30% faster alone)"))
         sensor = self.get_parameter("sensor").value
         self.sensor = "true" if sensor is True else str(sensor)
         if self.sensor not in SENSORS:
             raise ValueError(f"parameter sensor must be one of {SENSORS}, got {self.sensor!r}")
         self.fixation_m = check_fixation(self.get_parameter("fixation").value)
-        torch.set_num_threads(1)  # batch-1 inference: one thread is fastest and leaves a core
+        threads = int(self.get_parameter("torch_threads").value)
+        if threads < 1:
+            raise ValueError(f"parameter torch_threads must be >= 1, got {threads}")
+        torch.set_num_threads(threads)
         self.estimator = FixationEstimator(self.sensor, self.fixation_m,
                                            model_file=self.get_parameter("model_path").value or None)
         self.stats = {"published": 0, "rejected_images": 0}

@@ -6,7 +6,8 @@ For each shipped model (cartpole_perception/models/<modality>_l0_<l0>.pt) the RM
 on a fresh set of --images poses rendered with a seed the training never used (uniform over
 |h| <= 0.6 m, |theta| <= 15 deg), normalized by the range of z over that set (the paper's
 metric; paper: 0.03% depth, 0.25% RGB), and also in millimetres. Inference time is per image
-at batch 1 on one thread after a warm-up (median over the set). The training metadata's
+at batch 1 on one thread after a warm-up (median over the set), and on --threads thread
+counts (median of 300 repeats of one image). The training metadata's
 test-split figures are shown beside. With --json the last stdout line is a JSON list of
 objects with fixation, modality, nrmse_percent, rmse_mm, infer_ms.
 
@@ -37,7 +38,21 @@ PAPER_NRMSE = {"depth": 0.03, "rgb": 0.25}
 EVAL_SEED = 987654  # not a training seed
 
 
-def evaluate(modality: str, l0: float, n: int) -> dict:
+def infer_ms(est: FixationEstimator, image, threads: int, repeats: int = 300) -> float:
+    """Median time [ms] of one batch-1 inference on `threads` torch threads, after warm-up."""
+    torch.set_num_threads(threads)
+    for _ in range(20):
+        est.from_image(image)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        est.from_image(image)
+        times.append(time.perf_counter() - t0)
+    torch.set_num_threads(1)
+    return 1e3 * float(np.median(times))
+
+
+def evaluate(modality: str, l0: float, n: int, threads: list[int]) -> dict:
     est = FixationEstimator(modality, l0)
     world, camera = CartpoleWorld(fixation_m=l0), Camera(CameraConfig())
     rng = np.random.default_rng([EVAL_SEED, int(round(l0 * 100))])
@@ -54,6 +69,7 @@ def evaluate(modality: str, l0: float, n: int) -> dict:
         pred.append(est.from_image(image))
         times.append(time.perf_counter() - t0)
         truth.append(fixation_depth(x, th, l0))
+    by_threads = {str(t): infer_ms(est, image, t) for t in threads}
     world.close()
     truth, pred = np.array(truth), np.array(pred)
     rmse = float(np.sqrt(np.mean((pred - truth) ** 2)))
@@ -61,7 +77,7 @@ def evaluate(modality: str, l0: float, n: int) -> dict:
     meta = json.load(open(meta_path)) if os.path.exists(meta_path) else {}
     return {"fixation": l0, "modality": modality, "nrmse_percent": 100 * rmse / float(np.ptp(truth)),
             "rmse_mm": 1e3 * rmse, "bias_mm": 1e3 * float(np.mean(pred - truth)),
-            "infer_ms": 1e3 * float(np.median(times)), "images": n,
+            "infer_ms": 1e3 * float(np.median(times)), "infer_ms_by_threads": by_threads, "images": n,
             "train_test_nrmse_percent": meta.get("test_nrmse_percent"),
             "dataset_size": meta.get("dataset_size"), "epochs": meta.get("epochs_run"),
             "paper_nrmse_percent": PAPER_NRMSE[modality]}
@@ -72,6 +88,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7])
     ap.add_argument("--modalities", nargs="+", choices=("depth", "rgb"), default=["depth", "rgb"])
     ap.add_argument("--images", type=int, default=500, help="fresh evaluation poses per model")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2],
+                    help="also time inference on these torch thread counts (the node uses 1)")
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "perception"),
                     help="writes table.md and results.json here")
     ap.add_argument("--json", action="store_true")
@@ -85,12 +103,15 @@ def main(argv=None) -> int:
             if not os.path.exists(model_path(m, f)):
                 print(f"perception_report: no model {model_path(m, f)}; skipped", file=sys.stderr)
                 continue
-            rows.append(evaluate(m, f, a.images))
-    lines = ["| l0 | modality | nRMSE % (ours) | paper | RMSE mm | bias mm | infer ms | train images x epochs |",
-             "|---|---|---|---|---|---|---|---|"]
+            rows.append(evaluate(m, f, a.images, a.threads))
+    lines = ["| l0 | modality | nRMSE % (ours) | paper | RMSE mm | bias mm | infer ms (1 thread) | "
+             + " | ".join(f"infer ms ({t} threads)" for t in a.threads if t != 1) + " | train images x epochs |",
+             "|---|---|---|---|---|---|---|" + "---|" * len([t for t in a.threads if t != 1]) + "---|"]
     for r in rows:
         lines.append(f"| {r['fixation']:.1f} | {r['modality']} | {r['nrmse_percent']:.3f} | {r['paper_nrmse_percent']} | "
-                     f"{r['rmse_mm']:.1f} | {r['bias_mm']:+.1f} | {r['infer_ms']:.2f} | {r['dataset_size']} x {r['epochs']} |")
+                     f"{r['rmse_mm']:.1f} | {r['bias_mm']:+.1f} | {r['infer_ms']:.2f} | "
+                     + "".join(f"{r['infer_ms_by_threads'][str(t)]:.2f} | " for t in a.threads if t != 1)
+                     + f"{r['dataset_size']} x {r['epochs']} |")
     table = "\n".join(lines)
     print(table, file=sys.stderr)
     os.makedirs(a.out, exist_ok=True)
