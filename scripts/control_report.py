@@ -6,7 +6,7 @@ full-state least-squares model fit to 100 trajectories, tested with the three ob
 (true z, depth CNN, RGB CNN), and of one synthesized on an N4SID model of true z.
 Fig. 4: ARXHK sample complexity - the maximum stabilized angle against the identification
 budget (100 to 20,000 samples), median and quartiles over --datasets random datasets, per
-fixation, one panel per observation.
+fixation, one panel per observation; N4SID beside it (dashed) unless --fig4-methods arxhk.
 
 Identification check: per fixation, the poles and zeros of each method's model (20,000
 samples of true-z data, dataset 0) beside the analytic ones of the ZOH linearization
@@ -104,7 +104,14 @@ def evaluate(cache, trajs, method, fixation, samples, dataset, epsilon, sensors,
         idx = np.random.default_rng(dataset).permutation(len(trajs))[:trajectories]
         data = [trajs[i] for i in idx]
         samples = None
-    model = identify(data, method, fixation, samples, dataset)
+    try:
+        model = identify(data, method, fixation, samples, dataset)
+    except ValueError as e:  # too few samples for the method (N4SID's horizon 10 needs 40 windows)
+        row = {"key": key, "fixation": fixation, "method": method, "data_sensor": data_sensor,
+               "samples": samples, "dataset": dataset, "epsilon": epsilon, "gamma": None, "hinf_T": None,
+               "bound": None, "error": str(e), "angles": {}}
+        cache.put(row)
+        return row
     row = {"key": key, "fixation": fixation, "method": method, "data_sensor": data_sensor,
            "samples": model.provenance["samples"], "dataset": dataset, "epsilon": epsilon}
     try:
@@ -225,30 +232,34 @@ def noise_table(rows, fixations, sigmas) -> str:
     return "\n".join(lines)
 
 
-def plot_fig4(rows, fixations, sensors, path):
+def plot_fig4(rows, fixations, sensors, methods, path):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(sensors), figsize=(4.2 * len(sensors), 3.4), squeeze=False)
+    styles = {"arxhk": ("-", "o"), "n4sid": ("--", "s")}
     for ax, s in zip(axes[0], sensors):
-        for f in fixations:
-            pts = {}
-            for r in rows:
-                if r["data_sensor"] == s and r["fixation"] == f and r["method"] == "arxhk" and r.get("fig4"):
-                    pts.setdefault(r["samples"], []).append(r["angles"][s])
-            if not pts:
-                continue
-            xs = sorted(pts)
-            q = np.array([np.percentile(pts[x], [25, 50, 75]) for x in xs])
-            ax.plot(xs, q[:, 1], marker="o", label=f"l0 = {f:.1f}")
-            ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2)
+        for i, f in enumerate(fixations):
+            for m in methods:
+                pts = {}
+                for r in rows:
+                    if (r["data_sensor"] == s and r["fixation"] == f and r["method"] == m and r.get("fig4")
+                            and s in r["angles"]):
+                        pts.setdefault(r["samples"], []).append(r["angles"][s])
+                if not pts:
+                    continue
+                xs = sorted(pts)
+                q = np.array([np.percentile(pts[x], [25, 50, 75]) for x in xs])
+                ls, mk = styles[m]
+                ax.plot(xs, q[:, 1], ls, marker=mk, color=f"C{i}", label=f"{m}, l0 = {f:.1f}")
+                ax.fill_between(xs, q[:, 0], q[:, 2], color=f"C{i}", alpha=0.15)
         ax.set_xscale("log")
         ax.set_xlabel("identification samples")
         ax.set_ylabel("max stabilized angle [deg]")
-        ax.set_title(f"ARXHK + H-inf, {s}")
-        ax.legend(fontsize=8)
+        ax.set_title(f"H-inf on identified model, {s}")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -264,6 +275,8 @@ def main(argv=None) -> int:
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "control"))
     ap.add_argument("--skip-fig4", action="store_true")
+    ap.add_argument("--fig4-methods", nargs="+", choices=("arxhk", "n4sid"), default=["arxhk", "n4sid"],
+                    help="identification methods on the sample-complexity plot (paper: ARXHK)")
     ap.add_argument("--noise-sigmas", type=float, nargs="*", default=list(NOISE_SIGMAS_M),
                     help="noise study: white-noise std on z [m] (none: skip the study)")
     ap.add_argument("--noise-datasets", type=int, default=5)
@@ -283,7 +296,7 @@ def main(argv=None) -> int:
     jobs += [("noise", f, None) for f in a.fixations] if a.noise_sigmas else []
     jobs += [("ident", f, None) for f in a.fixations]
     ident = ["| l0 | model | poles | zeros |", "|---|---|---|---|"]
-    total = len(a.fixations) * 2 + (0 if a.skip_fig4 else len(a.sensors) * len(a.fixations) * len(a.budgets) * a.datasets)
+    total = len(a.fixations) * 2 + (0 if a.skip_fig4 else len(a.sensors) * len(a.fixations) * len(a.budgets) * a.datasets * len(a.fig4_methods))
     total += len(a.fixations) * 2 * len(a.noise_sigmas) * a.noise_datasets
     noise_rows = []
     bar = tqdm(total=total, desc="designs", unit="design")
@@ -315,10 +328,11 @@ def main(argv=None) -> int:
             if b > total_samples(trajs):
                 bar.update(a.datasets)
                 continue
-            for k in range(a.datasets):
-                r = evaluate(cache, trajs, "arxhk", f, b, k, eps[s], [s], s, a.iterations)
-                rows.append(dict(r, fig4=True))
-                bar.update(1)
+            for m in a.fig4_methods:
+                for k in range(a.datasets):
+                    r = evaluate(cache, trajs, m, f, b, k, eps[s], [s], s, a.iterations)
+                    rows.append(dict(r, fig4=True))
+                    bar.update(1)
     bar.close()
     paper = paper_tab2()
     lines = ["| l0 | full-state, true z | full-state, depth | full-state, RGB | N4SID, true z | bound (ZOH) |",
@@ -363,7 +377,8 @@ def main(argv=None) -> int:
                      f"epsilon {eps['true']:g}.\n\n" + nt + "\n")
         print(nt, file=sys.stderr)
     if not a.skip_fig4:
-        plot_fig4(rows, a.fixations, a.sensors, os.path.join(a.out, "fig4_arxhk_sample_complexity.png"))
+        plot_fig4(rows, a.fixations, a.sensors, a.fig4_methods,
+                  os.path.join(a.out, "fig4_sample_complexity.png"))
     for r in rows:
         for s, ang in r["angles"].items():
             out.append({"fixation": r["fixation"], "sensor": s, "method": r["method"], "samples": r["samples"],
