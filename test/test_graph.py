@@ -96,7 +96,7 @@ def start_node(module, params, domain_id):
     ("cartpole_sim.sim_node", {"images": "thermal"}, "images"),
     ("cartpole_sim.sim_node", {"fixation": "high"}, "fixation"),
     ("cartpole_perception.perception_node", {"sensor": "lidar"}, "sensor"),
-    ("cartpole_perception.perception_node", {"sensor": "depth"}, "depth_l0_1.00.pt"),
+    ("cartpole_perception.perception_node", {"sensor": "depth", "fixation": 0.55}, "depth_l0_0.55.pt"),
     ("cartpole_perception.perception_node", {"fixation": -1.0}, "fixation"),
 ])
 def test_bad_parameters_fail_at_start(module, params, needle, domain_id):
