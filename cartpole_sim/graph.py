@@ -174,11 +174,13 @@ def stop(procs: dict[str, subprocess.Popen], grace_s: float = 20.0) -> None:
             p.wait()
 
 
-def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None) -> dict:
+def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor=None) -> dict:
     """Run the graph to the end of spec.episodes; return the sim's summary.
 
     The summary gains ``controller_stats`` (resets, answers, races) from the controller. Raises
-    GraphError naming the node if any process exits early or fails, or on timeout.
+    GraphError naming the node if any process exits early or fails, or on timeout. ``monitor``,
+    if given, is called every 50 ms while the graph runs with {node name: pid} (for example to
+    sample memory).
     """
     with tempfile.TemporaryDirectory(prefix="cartpole_graph_") as workdir:
         cmds = node_commands(spec, workdir)
@@ -203,6 +205,8 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None) -> dict
                         raise GraphError(f"node {name!r} exited early with code {p.returncode}")
                 if timeout_s is not None and time.monotonic() - t0 > timeout_s:
                     raise GraphError(f"graph did not finish within {timeout_s} s")
+                if monitor is not None:
+                    monitor({name: p.pid for name, p in procs.items()})
                 time.sleep(0.05)
         finally:
             # The recorder first: it drains what the live nodes have published, then closes.

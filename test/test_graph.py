@@ -165,7 +165,7 @@ def test_run_graph_ctrl_c_stops_everything(domain_id):
     p, kids = start_long_run(domain_id)
     time.sleep(4)
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=30)
+    out, err = p.communicate(timeout=60)  # nodes get 20 s of grace after SIGTERM; more on a loaded machine
     assert p.returncode == 130 and "interrupted" in err
     time.sleep(0.5)
     assert not any(alive(k) for k in kids)

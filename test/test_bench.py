@@ -1,0 +1,45 @@
+"""scripts/bench.py: the floor arithmetic, the memory growth, and a small real run."""
+import json
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
+import bench  # noqa: E402
+
+
+def test_floor_sums_the_stages_of_each_sensor_and_names_the_largest():
+    stages = {"physics_step": 0.1, "render": 0.4, "cnn_depth": 1.5, "cnn_rgb": 2.0,
+              "controller_hinf": 0.01, "controller_sac": 0.2}
+    f = bench.floor_by_sensor(stages)
+    assert f["true/hinf"]["floor_ms"] == pytest.approx(0.11)
+    assert f["true/sac"]["slowest"] == "controller_sac"
+    assert f["rgb/sac"]["floor_ms"] == pytest.approx(0.1 + 0.4 + 2.0 + 0.2)
+    assert f["depth/hinf"]["slowest"] == "cnn_depth"
+    assert f["depth/hinf"]["slowest_share"] == pytest.approx(1.5 / 2.01)
+
+
+def test_memory_growth_is_from_warm_up_to_near_the_end():
+    m = bench.MemorySampler()
+    # 0..100 s: perception grows from 100 to 110 MiB after warm-up; the last sample (a node
+    # exiting) is ignored
+    m.samples = [(float(t), {"perception": 1024 * (100 + max(0, t - 10) / 9), "sim": 2048})
+                 for t in range(0, 101)]
+    m.samples[-1] = (100.0, {"perception": 10, "sim": 10})
+    r = m.report()
+    assert r["sim"]["growth_percent"] == pytest.approx(0.0)
+    assert r["perception"]["growth_percent"] == pytest.approx(100 * (85 / 9) / 100, rel=1e-6)
+
+
+def test_a_small_run_writes_the_report_and_the_json_line(tmp_path, domain_id, capsys):
+    rc = bench.main(["--sensors", "true", "--controllers", "hinf", "--episodes", "1", "--stage-calls", "10",
+                     "--realtime-steps", "0", "--memory-steps", "0", "--domain-id", str(domain_id),
+                     "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert line["graph_steps_per_s"]["true"]["hinf"] > 50
+    assert line["inprocess_steps_per_s"]["true"]["hinf"] > 50
+    assert (tmp_path / "bench.md").read_text().count("| true | hinf |") == 1
+    saved = json.loads((tmp_path / "bench.json").read_text())
+    assert saved["graph"]["true/hinf"]["mean_reward"] == 500.0  # the shipped controller balances
