@@ -4,8 +4,9 @@
 Measures, in one run on one machine (issue 8):
   (a) lockstep steps/s through the ROS graph (sim -> perception -> controller -> sim) for each
       --sensors x --controllers cell, --episodes episodes from seed --seed;
-  (b) the same loop in-process (Simulation + FixationEstimator + controller, no ROS), the
-      reference: the same perception model and controller, one torch thread as in the node;
+  (b) the same loop in-process through the Gymnasium env (cartpole_control/z_history_env.py:
+      the same sim, perception model and controller, no ROS), the reference; one torch
+      thread, as in the nodes;
   (c) the per-stage compute floor, median ms per call: physics step, render, CNN inference
       (depth, RGB), controller (H-infinity, SAC), and each sensor's sum with its largest share;
   (d) realtime mode for at least --realtime-steps steps (--realtime-sensor, H-infinity):
@@ -45,24 +46,12 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from cartpole_control.hinf import HinfController, controller_path  # noqa: E402
-from cartpole_control.rollout import evaluate  # noqa: E402
 from cartpole_control.sac import SacController, policy_path  # noqa: E402
 from cartpole_perception.estimator import FixationEstimator  # noqa: E402
 from cartpole_sim.graph import GraphSpec, run_graph  # noqa: E402
 from cartpole_sim.simulation import Simulation  # noqa: E402
 
 SENSORS, CONTROLLERS = ("true", "depth", "rgb"), ("hinf", "sac")
-
-
-class CountingEstimator:
-    """A FixationEstimator that counts the frames it sees (= steps executed)."""
-
-    def __init__(self, inner: FixationEstimator) -> None:
-        self.inner, self.frames = inner, 0
-
-    def from_frame(self, frame) -> float:
-        self.frames += 1
-        return self.inner.from_frame(frame)
 
 
 def sac_policy(sensor: str, l0: float, tmpdir: str) -> tuple[str, bool]:
@@ -101,16 +90,28 @@ def graph_cell(name, sensor, l0, episodes, seed, domain, sac_path) -> dict:
 
 
 def inprocess_cell(name, sensor, l0, episodes, seed, sac_path) -> dict:
-    sim = Simulation(fixation_m=l0, seed=seed, render=() if sensor == "true" else (sensor,))
+    """The same loop through the Gymnasium env (ZHistoryEnv: the project's sim and the same
+    FixationEstimator), the controller answering the newest z of each observation."""
+    from cartpole_control.z_history_env import ZHistoryEnv
+
+    env = ZHistoryEnv(sensor, l0)
     try:
-        est = CountingEstimator(FixationEstimator(sensor, l0))
         ctrl = make_controller(name, sensor, l0, sac_path)
+        steps, rewards = 0, []
         t0 = time.perf_counter()
-        res = evaluate(sim, ctrl, est, episodes)
+        for ep in range(episodes):
+            obs, _ = env.reset(seed=seed if ep == 0 else None)
+            ctrl.reset()
+            total, done = 0.0, False
+            while not done:
+                u = ctrl.act(float(obs[-1]))
+                obs, r, terminated, truncated, _ = env.step([u / env.force_scale_n])
+                total, steps, done = total + r, steps + 1, terminated or truncated
+            rewards.append(total)
         wall = time.perf_counter() - t0
     finally:
-        sim.close()
-    return {"steps": est.frames, "steps_per_s": est.frames / wall, "mean_reward": res["mean_reward"]}
+        env.close()
+    return {"steps": steps, "steps_per_s": steps / wall, "mean_reward": float(np.mean(rewards))}
 
 
 def median_ms(fn, n: int, warmup: int = 20) -> float:
@@ -214,21 +215,24 @@ def markdown(res: dict) -> str:
     lines = [f"Machine: {res['machine']}; l0 = {res['fixation']}; {res['episodes']} episodes a cell, seed {res['seed']}.",
              f"SAC: {'shipped policies' if res['sac_trained'] else 'an untrained policy of the deployed shape (no policy ships yet; timing only)'}.",
              "", "| sensor | controller | graph steps/s | in-process steps/s | graph / in-process | floor steps/s "
-             "| slowest stage (share of floor) | mean reward graph / in-process |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| slowest stage (share of floor) | graph ms/step beyond the floor | mean reward graph / in-process |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for key, g in res["graph"].items():
         sensor, name = key.split("/")
         p, f = res["inprocess"][key], res["floor"][key]
         lines.append(f"| {sensor} | {name} | {g['steps_per_s']:.0f} | {p['steps_per_s']:.0f} | "
                      f"{g['steps_per_s'] / p['steps_per_s']:.2f} | {f['floor_steps_per_s']:.0f} | "
-                     f"{f['slowest']} ({100 * f['slowest_share']:.0f}%) | {g['mean_reward']:.0f} / {p['mean_reward']:.0f} |")
+                     f"{f['slowest']} ({100 * f['slowest_share']:.0f}%) | "
+                     f"{1e3 / g['steps_per_s'] - f['floor_ms']:.2f} | {g['mean_reward']:.0f} / {p['mean_reward']:.0f} |")
     lines += ["", "Per-stage floor, median ms per call: " + ", ".join(f"{k} {v:.3f}" for k, v in res["stages"].items()) + "."]
     rt = res.get("realtime")
     if rt:
         lat = rt["latency_ms"] or {}
         lines += ["", f"Realtime ({rt['sensor']}, hinf): {rt['steps']} steps, achieved {rt.get('achieved_hz', float('nan')):.2f} Hz, "
                       f"missed periods {rt['missed_periods']}, late commands {rt['late_commands']}, frame-to-force latency "
-                      f"p50 {lat.get('p50', float('nan')):.2f} / p99 {lat.get('p99', float('nan')):.2f} / max {lat.get('max', float('nan')):.2f} ms."]
+                      f"p50 {lat.get('p50', float('nan')):.2f} / p99 {lat.get('p99', float('nan')):.2f} / max {lat.get('max', float('nan')):.2f} ms "
+                      f"(compute on that path, render + CNN + controller: {rt['compute_ms']:.2f} ms; step lag p99 "
+                      f"{rt['summary']['step_lag_ms']['p99']:.2f} ms, max {rt['summary']['step_lag_ms']['max']:.1f} ms)."]
     mem = res.get("memory")
     if mem:
         lines += ["", f"Memory over a {mem['steps']}-step lockstep run ({mem['sensor']}, hinf):", "",
@@ -283,7 +287,10 @@ def main(argv=None) -> int:
             print(f"bench: realtime, {episodes} episodes ...", file=sys.stderr)
             r = run_graph(GraphSpec(controller="hinf", sensor=a.realtime_sensor, fixation=l0, episodes=episodes,
                                     mode="realtime", seed=a.seed + 1, domain_id=a.domain_id), timeout_s=3600)
-            res["realtime"] = {"sensor": a.realtime_sensor, "steps": r["steps"], "achieved_hz": r.get("achieved_rate_hz"),
+            st = res["stages"]
+            compute = st["controller_hinf"] + (0.0 if a.realtime_sensor == "true" else
+                                               st["render"] + st[f"cnn_{a.realtime_sensor}"])
+            res["realtime"] = {"sensor": a.realtime_sensor, "steps": r["steps"], "compute_ms": compute, "achieved_hz": r.get("achieved_rate_hz"),
                                "missed_periods": r["missed_periods"], "late_commands": r["late_commands"],
                                "latency_ms": r.get("latency_ms"), "summary": r}
         if a.memory_steps:
