@@ -135,10 +135,17 @@ def alive(pid):
         return False
 
 
+def _default_sigint():
+    # A shell starting the test run in the background (`cmd &`) makes SIGINT ignored, and
+    # children inherit that: give run_graph the default disposition a terminal would.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_long_run(domain_id):
     p = subprocess.Popen([sys.executable, RUN_GRAPH, "--controller", "lqr", "--episodes", "1000",
                           "--domain-id", str(domain_id), "--quiet"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_default_sigint)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
         kids = children_of(p.pid)
@@ -165,7 +172,11 @@ def test_run_graph_ctrl_c_stops_everything(domain_id):
     p, kids = start_long_run(domain_id)
     time.sleep(4)
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)  # nodes get 20 s of grace after SIGTERM; more on a loaded machine
+    try:
+        out, err = p.communicate(timeout=60)  # nodes get 20 s of grace after SIGTERM
+    except subprocess.TimeoutExpired:
+        p.kill()  # never leave a graph running into the next tests
+        raise
     assert p.returncode == 130 and "interrupted" in err
     time.sleep(0.5)
     assert not any(alive(k) for k in kids)
