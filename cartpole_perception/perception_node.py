@@ -3,7 +3,9 @@
 Parameters: ``sensor`` (true | depth | rgb), ``fixation`` (l0 [m], picks the model),
 ``model_path`` (optional, overrides cartpole_perception/models/<sensor>_l0_<l0>.pt),
 ``stats_path`` (optional: counters written there as JSON at exit), ``torch_threads`` (CNN
-threads, default 1).
+threads, default 1), ``fixation_readers`` (default 1: the input is subscribed only once that many
+readers of /cartpole/fixation are matched, so no z is published to nobody at start-up; 0 for
+none).
 
 ``true`` computes z = h + l0 sin(theta) from the ground-truth joint states, so the noise-free
 case runs through the same graph. ``depth`` (32FC1 metres) and ``rgb`` (rgb8) run the trained
@@ -59,6 +61,8 @@ class PerceptionNode(Node):
         self.declare_parameter("model_path", "", ParameterDescriptor(
             description="CNN checkpoint; default cartpole_perception/models/<sensor>_l0_<l0>.pt"))
         self.declare_parameter("stats_path", "")
+        self.declare_parameter("fixation_readers", 1, ParameterDescriptor(
+            description="subscribe to the input once this many readers of /cartpole/fixation match"))
         self.declare_parameter("torch_threads", 1, ParameterDescriptor(
             description="threads of the CNN; 1 leaves a core to the sim (2: ~30% faster alone)"))
         sensor = self.get_parameter("sensor").value
@@ -74,12 +78,27 @@ class PerceptionNode(Node):
                                            model_file=self.get_parameter("model_path").value or None)
         self.stats = {"published": 0, "rejected_images": 0}
         self.pub = self.create_publisher(PointStamped, proto.FIXATION_TOPIC, proto.HANDSHAKE_QOS)
+        # Discovery is asymmetric: a controller can see this publisher (and ack the sim) before
+        # this publisher has matched the controller's reader, and a fixation published then is
+        # lost (volatile). So the input is subscribed only once `fixation_readers` readers are
+        # matched; the sim waits for that subscription before its first frame.
+        self.fixation_readers = int(self.get_parameter("fixation_readers").value)
+        if self.fixation_readers < 0:
+            raise ValueError(f"parameter fixation_readers must be >= 0, got {self.fixation_readers}")
+        self.input = None
+        self.wait_timer = self.create_timer(0.01, self.subscribe_when_read)
+        self.subscribe_when_read()
+
+    def subscribe_when_read(self) -> None:
+        if self.input is not None or self.pub.get_subscription_count() < self.fixation_readers:
+            return
+        self.wait_timer.cancel()
         if self.sensor == "true":
-            self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states,
-                                     proto.HANDSHAKE_QOS)
+            self.input = self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states,
+                                                  proto.HANDSHAKE_QOS)
         else:
             topic = proto.DEPTH_TOPIC if self.sensor == "depth" else proto.COLOR_TOPIC
-            self.create_subscription(Image, topic, self.on_image, proto.HANDSHAKE_QOS)
+            self.input = self.create_subscription(Image, topic, self.on_image, proto.HANDSHAKE_QOS)
 
     def publish(self, header, z: float) -> None:
         out = PointStamped()

@@ -104,7 +104,7 @@ def test_hinf_node_balances_in_the_graph_at_l0_1_on_true_z(domain_id):
 
     res = run_graph(GraphSpec(controller="hinf", sensor="true", fixation=1.0, episodes=10, seed=7,
                               domain_id=domain_id), timeout_s=240)
-    assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0
+    assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
     assert res["success_rate"] >= 0.8, res
     assert res["mean_reward"] >= 450, res
 
