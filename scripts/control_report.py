@@ -60,7 +60,7 @@ BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix D
 PAPER = os.path.join(ROOT, "..", "shared", "paper", "results.json")
 TAB2_TRAJECTORIES = 100
 NOISE_SIGMAS_M = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.013)
-NOISE_METHODS = ("arxhk", "n4sid")  # the input/output methods: the full-state fit never sees z
+IO_METHODS = ("arxhk", "n4sid")  # the input/output methods: the full-state fit never sees z
 
 
 def paper_tab2() -> dict:
@@ -219,7 +219,7 @@ def noise_table(rows, fixations, sigmas) -> str:
     head = "| l0 | method | " + " | ".join(f"{1000 * s:g} mm" for s in sigmas) + " |"
     lines = [head, "|---|---|" + "---|" * len(sigmas)]
     for f in fixations:
-        for m in NOISE_METHODS:
+        for m in IO_METHODS:
             cells = []
             for s in sigmas:
                 rs = [r for r in rows if r["fixation"] == f and r["method"] == m and r["sigma_m"] == s]
@@ -276,7 +276,7 @@ def main(argv=None) -> int:
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "control"))
     ap.add_argument("--skip-fig4", action="store_true")
-    ap.add_argument("--fig4-methods", nargs="+", choices=NOISE_METHODS, default=list(NOISE_METHODS),
+    ap.add_argument("--fig4-methods", nargs="+", choices=IO_METHODS, default=list(IO_METHODS),
                     help="identification methods on the sample-complexity plot (paper: ARXHK)")
     ap.add_argument("--noise-sigmas", type=float, nargs="*", default=list(NOISE_SIGMAS_M),
                     help="noise study: white-noise std on z [m] (none: skip the study)")
@@ -298,7 +298,7 @@ def main(argv=None) -> int:
     jobs += [("ident", f, None) for f in a.fixations]
     ident = ["| l0 | model | poles | zeros |", "|---|---|---|---|"]
     total = len(a.fixations) * 2 + (0 if a.skip_fig4 else len(a.sensors) * len(a.fixations) * len(a.budgets) * a.datasets * len(a.fig4_methods))
-    total += len(a.fixations) * len(NOISE_METHODS) * len(a.noise_sigmas) * a.noise_datasets
+    total += len(a.fixations) * len(IO_METHODS) * len(a.noise_sigmas) * a.noise_datasets
     noise_rows = []
     bar = tqdm(total=total, desc="designs", unit="design")
     for kind, f, s in jobs:
@@ -311,7 +311,7 @@ def main(argv=None) -> int:
             ident += ident_rows(trajs, f)
             continue
         if kind == "noise":
-            for m in NOISE_METHODS:
+            for m in IO_METHODS:
                 for sigma in a.noise_sigmas:
                     for k in range(a.noise_datasets):
                         noise_rows.append(noise_design(cache, trajs, m, f, sigma, k, eps["true"]))
