@@ -9,8 +9,9 @@ budget (100 to 20,000 samples), median and quartiles over --datasets random data
 fixation, one panel per observation; N4SID beside it (dashed) unless --fig4-methods arxhk.
 
 Identification check: per fixation, the poles and zeros of each method's model (20,000
-samples of true-z data, dataset 0) beside the analytic ones of the ZOH linearization
-(ident.md).
+samples of true-z data, dataset 0) beside the analytic ones of the ZOH linearization, and of
+ARXHK and N4SID on h + l0 theta computed from the recorded states (the output without its
+sin nonlinearity) (ident.md).
 
 Noise study (beyond the paper): the same true-z bags with white noise of --noise-sigmas [m]
 added to z, ARXHK and N4SID at 20,000 samples on --noise-datasets datasets: how many of the
@@ -135,12 +136,18 @@ def roots(values) -> str:
 
 
 def ident_rows(trajs, fixation) -> list[str]:
-    """Markdown rows: the analytic ZOH roots and each method's on 20,000 true-z samples."""
+    """Markdown rows: the analytic ZOH roots and each method's on 20,000 true-z samples; then
+    the input/output methods on h + l0 theta from the recorded states (z without the sin)."""
     p, q = poles_and_zeros(fixation)
+    budget = min(20000, total_samples(trajs))
     rows = [f"| {fixation:.1f} | analytic (ZOH) | {roots(p)} | {roots(q)} |"]
     for m in METHODS:
-        model = identify(trajs, m, fixation, min(20000, total_samples(trajs)), 0)
+        model = identify(trajs, m, fixation, budget, 0)
         rows.append(f"| {fixation:.1f} | {m} | {roots(model.poles())} | {roots(model.zeros())} |")
+    linear = [Trajectory(t.state, t.state[:, 0] + fixation * t.state[:, 2], t.u) for t in trajs]
+    for m in IO_METHODS:
+        model = identify(linear, m, fixation, budget, 0)
+        rows.append(f"| {fixation:.1f} | {m}, on h + l0 theta | {roots(model.poles())} | {roots(model.zeros())} |")
     return rows
 
 
@@ -356,7 +363,8 @@ def main(argv=None) -> int:
                  "validation episodes (seed 12345) with the cell's perception.\n\n" + shipped_table(a.fixations) + "\n")
     with open(os.path.join(a.out, "ident.md"), "w") as fh:
         fh.write("Poles and zeros of the identified models (20,000 samples of true-z data, dataset 0) "
-                 "beside the analytic ZOH linearization's.\n\n" + "\n".join(ident) + "\n")
+                 "beside the analytic ZOH linearization's; the 'on h + l0 theta' rows fit the output computed "
+                 "from the recorded states without the sin of z = h + l0 sin(theta).\n\n" + "\n".join(ident) + "\n")
     if closed:
         lines = ["| l0 | controller | " + " | ".join(f"{1000 * s:g} mm" for s in a.noise_sigmas) + " |",
                  "|---|---|" + "---|" * len(a.noise_sigmas)]
