@@ -60,7 +60,7 @@ class FixationEstimator:
         self.sensor, self.fixation_m, self.camera = sensor, float(fixation_m), camera
         self.net = None if sensor == "true" else load_model(sensor, fixation_m, model_file)
         if self.net is not None:
-            # oneDNN's convolutions run about 10-20% faster on channels-last tensors at batch 1
+            # oneDNN's convolutions are faster on channels-last tensors at batch 1
             self.net = self.net.to(memory_format=torch.channels_last)
         self.shape = (camera.height, camera.width) if sensor == "depth" else (camera.height, camera.width, 3)
         self.dtype = np.float32 if sensor == "depth" else np.uint8
