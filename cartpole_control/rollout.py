@@ -28,3 +28,34 @@ def evaluate(sim: Simulation, controller, estimator, episodes: int) -> dict:
             "success_rate": float(np.mean(r >= sim.rules.max_steps)),
             "p25": float(np.percentile(r, 25)), "p50": float(np.percentile(r, 50)),
             "p75": float(np.percentile(r, 75)), "rewards": rewards}
+
+
+def shipped_controller(controller: str, sensor: str, fixation_m: float):
+    """The controller the graph's node would load for the cell: 'hinf' (hinf.py's default
+    method) or 'sac' (the shipped policy)."""
+    if controller == "hinf":
+        from .hinf import HinfController, controller_path
+
+        return HinfController.from_file(controller_path(sensor, fixation_m))
+    if controller == "sac":
+        from .sac import SacController, policy_path
+
+        return SacController.load(policy_path(sensor, fixation_m))
+    raise ValueError(f"controller must be 'hinf' or 'sac', got {controller!r}")
+
+
+def env_episodes(env, controller, episodes: int, seed: int) -> list[int]:
+    """Steps survived per episode through the Gymnasium env (z_history_env.ZHistoryEnv), the
+    controller answering the newest z of each observation; the first reset seeds the env, as
+    the sim node seeds its Simulation, so a seed gives the graph's initial states."""
+    rewards = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed if ep == 0 else None)
+        controller.reset()
+        total, done = 0, False
+        while not done:
+            u = controller.act(float(obs[-1]))
+            obs, r, terminated, truncated, _ = env.step([u / env.force_scale_n])
+            total, done = total + int(r), terminated or truncated
+        rewards.append(total)
+    return rewards

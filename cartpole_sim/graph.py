@@ -52,6 +52,7 @@ class GraphSpec:
     rt_priority: int = 0
     bag: str | None = None  # record the run into this new bag directory
     bag_chunk_size: int = 1 << 20
+    bag_images: bool = True  # False: the bag leaves out camera images and camera info
     images: str | None = None  # none | depth | rgb | both; default: what the sensor needs
     sim_params: dict = field(default_factory=dict)  # extra sim node parameters
     controller_params: dict = field(default_factory=dict)
@@ -82,11 +83,12 @@ def graph_images(spec: GraphSpec) -> str:
 
 
 def graph_topics(spec: GraphSpec) -> list[str]:
-    """The topics this graph publishes (what its recorder records)."""
+    """The topics this graph publishes (what its recorder records; without the camera topics if
+    not spec.bag_images)."""
     _, input_kind = CONTROLLERS[spec.controller]
     topics = [proto.CLOCK_TOPIC, proto.JOINT_STATES_TOPIC, proto.EPISODE_TOPIC,
               proto.EPISODE_ACK_TOPIC, proto.FORCE_TOPIC]
-    images = graph_images(spec)
+    images = graph_images(spec) if spec.bag_images else "none"
     if images != "none":
         topics.append(proto.CAMERA_INFO_TOPIC)
     if images in ("depth", "both"):
@@ -115,7 +117,8 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     sim.setdefault("joint_state_subscribers", int(reads_joints) + bool(spec.bag))
     for kind, param in (("depth", "depth_subscribers"), ("rgb", "color_subscribers")):
         if kind in IMAGE_KINDS[graph_images(spec)]:
-            sim.setdefault(param, int(input_kind == "fixation" and spec.sensor == kind) + bool(spec.bag))
+            sim.setdefault(param, int(input_kind == "fixation" and spec.sensor == kind)
+                           + bool(spec.bag and spec.bag_images))
     cmds = {}
     if spec.bag:
         # Started first; the sim waits for its ack before the first frame.

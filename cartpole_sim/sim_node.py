@@ -12,7 +12,8 @@ episode events, and steps on /cartpole/force in one of two modes:
   late command; a step taken more than a period after its deadline as a missed period.
 
 With ``episodes`` > 0 the node exits after that many episodes, writing a JSON summary to
-``summary_path`` if set. See protocol.py for the reset protocol.
+``summary_path`` if set; ``progress_path``, if set, holds {"episodes", "steps"} after every
+episode (for progress bars). See protocol.py for the reset protocol.
 """
 from __future__ import annotations
 
@@ -79,7 +80,7 @@ class SimNode(Node):
             "substeps": (20, P.INTEGER), "lockstep_timeout_s": (1.0, P.DOUBLE),
             "startup_timeout_s": (60.0, P.DOUBLE), "depth_noise_std": (0.0, P.DOUBLE),
             "rgb_noise_std": (0.0, P.DOUBLE), "shadows": (False, P.BOOL),
-            "summary_path": ("", P.STRING), "wait_for_controllers": (1, P.INTEGER),
+            "summary_path": ("", P.STRING), "progress_path": ("", P.STRING), "wait_for_controllers": (1, P.INTEGER),
             "ack_timeout_s": (2.0, P.DOUBLE),
             "recorders": (0, P.INTEGER), "flow_window": (50, P.INTEGER),
             "joint_state_subscribers": (1, P.INTEGER), "depth_subscribers": (0, P.INTEGER),
@@ -103,6 +104,7 @@ class SimNode(Node):
                               render=IMAGES[g("images")], absurd_force_n=g("absurd_force"))
         self.episodes_wanted = g("episodes")
         self.summary_path = g("summary_path")
+        self.progress_path = g("progress_path")  # {"episodes", "steps"} after every episode
         self.lockstep_timeout_s = g("lockstep_timeout_s")
         self.startup_timeout_s = g("startup_timeout_s")
         self.wait_for_controllers = g("wait_for_controllers")
@@ -263,6 +265,11 @@ class SimNode(Node):
             state=",".join(f"{v:.6g}" for v in s)))
         self.count(proto.EPISODE_TOPIC)
         self.get_logger().info(f"episode {self.sim.episode}: {steps} steps ({reason})")
+        if self.progress_path:
+            tmp = self.progress_path + ".tmp"
+            with open(tmp, "w") as f:
+                json.dump({"episodes": len(self.results), "steps": int(self.now_ns // self.tau_ns)}, f)
+            os.replace(tmp, self.progress_path)
         if self.episodes_wanted and len(self.results) >= self.episodes_wanted:
             self.finish()
         else:

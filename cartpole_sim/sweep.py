@@ -1,0 +1,216 @@
+"""Evaluation sweeps: a grid of cells, each run through the ROS graph, recorded, scored from its bag.
+
+A cell is (fixation l0, sensor, controller, seed). ``run_cell`` starts the cell's graph in
+lockstep on its own ROS_DOMAIN_ID (discovery kept on this host, so parallel cells do not hear
+each other), records it to ``OUT/bags/<cell>/`` and scores it from that bag's episode events:
+mean reward (steps survived), success rate (reached 500 steps), reward percentiles 25/50/75,
+steps/s. ``ResultStore`` appends each finished cell to ``OUT/cells.jsonl`` at once, so an
+interrupted sweep loses no finished cell and a rerun resumes with the cells that are missing.
+Backends: ``local`` (a process pool) and ``ray`` (one Ray task per cell); both call
+``run_cell``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from itertools import product
+
+import numpy as np
+
+from .bags.reader import BagReader
+from .graph import GraphSpec, run_graph
+
+BACKENDS = ("local", "ray")
+DOMAIN_BASE, DOMAIN_SPAN = 100, 130  # ROS_DOMAIN_IDs 100..229 for the cells of a sweep
+
+
+@dataclass(frozen=True)
+class Cell:
+    fixation: float
+    sensor: str
+    controller: str
+    seed: int
+    episodes: int
+
+    @property
+    def key(self) -> str:
+        return f"{self.controller}_{self.sensor}_l0_{self.fixation:.2f}_seed{self.seed}"
+
+
+def grid(fixations, sensors, controllers, seeds, episodes: int) -> list[Cell]:
+    """The cells of the sweep, in a fixed order (fixation, sensor, controller, seed)."""
+    return [Cell(float(f), s, c, int(seed), int(episodes))
+            for f, s, c, seed in product(fixations, sensors, controllers, seeds)]
+
+
+def score(rewards, max_steps: int = 500) -> dict:
+    """Mean reward, success rate and percentiles of a list of episode rewards (steps survived)."""
+    r = np.asarray(rewards, float)
+    if r.size == 0:
+        raise ValueError("no episodes to score")
+    return {"episodes": int(r.size), "mean_reward": float(r.mean()),
+            "success_rate": float(np.mean(r >= max_steps)),
+            "p25": float(np.percentile(r, 25)), "p50": float(np.percentile(r, 50)),
+            "p75": float(np.percentile(r, 75)),
+            "stderr": float(r.std(ddof=1) / np.sqrt(r.size)) if r.size > 1 else 0.0}
+
+
+def rewards_from_bag(bag_dir: str) -> list[int]:
+    """Steps survived per finished episode, from the bag's /cartpole/episode end events."""
+    events = BagReader(bag_dir).episode_events()
+    return [ev["steps"] for _, ev in sorted(events.items()) if ev.get("steps") is not None]
+
+
+def run_cell(cell: Cell, out_dir: str, domain_id: int, bag_images: bool = False,
+             timeout_s: float | None = None, progress_path: str | None = None) -> dict:
+    """Run one cell through the graph, record it, and score it from its bag.
+
+    The bag goes to OUT/bags/<cell.key>/ (an unfinished one from an interrupted run is
+    replaced). Camera images are recorded only with bag_images (a 100-episode image cell is
+    several hundred MB; the images are reproducible from the recorded states and seed).
+    Raises RuntimeError if the bag's episodes disagree with the sim's own count.
+    """
+    bag = os.path.join(out_dir, "bags", cell.key)
+    if os.path.exists(bag):
+        shutil.rmtree(bag)
+    os.makedirs(os.path.dirname(bag), exist_ok=True)
+    spec = GraphSpec(controller=cell.controller, sensor=cell.sensor, fixation=cell.fixation,
+                     episodes=cell.episodes, seed=cell.seed, domain_id=domain_id, bag=bag,
+                     bag_images=bag_images,
+                     sim_params={"progress_path": progress_path} if progress_path else {})
+    t0 = time.monotonic()
+    summary = run_graph(spec, timeout_s=timeout_s)
+    rewards = rewards_from_bag(bag)
+    sim_rewards = [r["steps"] for r in summary.get("results", [])]
+    if rewards != sim_rewards:
+        raise RuntimeError(f"{cell.key}: the bag's episodes {rewards[:5]}... disagree with the sim's "
+                           f"{sim_rewards[:5]}... ({len(rewards)} vs {len(sim_rewards)})")
+    return {**asdict(cell), "key": cell.key, **score(rewards), "rewards": rewards,
+            "steps": summary["steps"], "steps_per_s": summary["steps_per_s"],
+            "wall_s": time.monotonic() - t0, "domain_id": domain_id,
+            "lockstep_timeouts": summary.get("lockstep_timeouts", 0),
+            "stale_forces": summary.get("stale_forces", 0),
+            "bag": os.path.relpath(bag, out_dir)}
+
+
+class ResultStore:
+    """OUT/cells.jsonl: one JSON line per finished cell, written (and flushed) as it finishes."""
+
+    def __init__(self, out_dir: str) -> None:
+        os.makedirs(out_dir, exist_ok=True)
+        self.path = os.path.join(out_dir, "cells.jsonl")
+
+    def load(self) -> dict[str, dict]:
+        done = {}
+        if os.path.exists(self.path):
+            with open(self.path) as f:
+                for line in f:
+                    try:
+                        rec = json.loads(line)
+                    except json.JSONDecodeError:
+                        continue  # a line torn by a killed writer: that cell reruns
+                    done[rec["key"]] = rec
+        return done
+
+    def add(self, record: dict) -> None:
+        with open(self.path, "a") as f:
+            f.write(json.dumps(record) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def _progress_file(cell: Cell) -> str:
+    return os.path.join(tempfile.gettempdir(), f"cartpole_sweep_{os.getpid()}_{cell.key}.json")
+
+
+def read_progress(path: str) -> int:
+    """Steps the cell's sim has finished so far (0 before its first episode ends)."""
+    try:
+        with open(path) as f:
+            return int(json.load(f)["steps"])
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
+def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: int | None = None,
+              address: str | None = None, bag_images: bool = False, timeout_s: float | None = None,
+              on_result=None, on_progress=None) -> list[dict]:
+    """Run the cells not yet in OUT/cells.jsonl; return every cell's record, in grid order.
+
+    on_result(record) is called as each cell finishes (after it is stored); on_progress(steps)
+    with the steps of the running cells, about once a second. A failing cell raises after the
+    finished ones are stored.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    store = ResultStore(out_dir)
+    done = store.load()
+    todo = [(i, c) for i, c in enumerate(cells) if c.key not in done]
+    workers = max(1, workers or os.cpu_count() or 1)
+    args = [(c, out_dir, DOMAIN_BASE + i % DOMAIN_SPAN, bag_images, timeout_s, _progress_file(c))
+            for i, c in todo]
+
+    def finished(rec):
+        store.add(rec)
+        done[rec["key"]] = rec
+        if on_result:
+            on_result(rec)
+
+    def progress():
+        if on_progress:
+            on_progress(sum(read_progress(a[-1]) for a in args))
+
+    if todo:
+        if backend == "local":
+            _run_local(args, workers, finished, progress)
+        else:
+            _run_ray(args, address, finished, progress)
+    for a in args:
+        if os.path.exists(a[-1]):
+            os.remove(a[-1])
+    return [done[c.key] for c in cells if c.key in done]
+
+
+def _run_local(args, workers, finished, progress) -> None:
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(run_cell, *a) for a in args}
+        try:
+            while pending:
+                ready, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+                for fut in ready:
+                    finished(fut.result())
+                progress()
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+
+
+def _run_ray(args, address, finished, progress) -> None:
+    import ray
+
+    started_here = not ray.is_initialized()
+    if started_here:
+        # address "auto" joins a running cluster; None starts a local Ray instance
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    try:
+        # each cell's graph is its own processes; one CPU per cell task
+        remote = ray.remote(num_cpus=1)(run_cell)
+        pending = [remote.remote(*a) for a in args]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1, timeout=1.0)
+            for ref in ready:
+                finished(ray.get(ref))
+            progress()
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started_here:
+            ray.shutdown()

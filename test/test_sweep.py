@@ -1,0 +1,106 @@
+"""Sweeps: cells through the graph on both backends, resume, isolation, graph vs in-process."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from cartpole_sim.sweep import Cell, ResultStore, grid, rewards_from_bag, run_sweep, score
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_grid_order_keys_and_score():
+    cells = grid([1.0, 0.9], ["true"], ["hinf", "sac"], [0, 1], 5)
+    assert len(cells) == 8 and len({c.key for c in cells}) == 8
+    assert cells[0] == Cell(1.0, "true", "hinf", 0, 5) and cells[0].key == "hinf_true_l0_1.00_seed0"
+    s = score([500, 100, 300, 500])
+    assert s["mean_reward"] == 350 and s["success_rate"] == 0.5 and s["p50"] == 400
+    with pytest.raises(ValueError):
+        score([])
+
+
+def test_store_skips_a_torn_line(tmp_path):
+    store = ResultStore(str(tmp_path))
+    store.add({"key": "a", "mean_reward": 1.0})
+    with open(store.path, "a") as f:
+        f.write('{"key": "b", "mean_')  # a writer killed mid-line
+    assert list(store.load()) == ["a"]
+
+
+def _cells():
+    # two cells with the same topics: H-infinity on true z, two seeds
+    return grid([1.0], ["true"], ["hinf"], [0, 1], 3)
+
+
+def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_path):
+    """Two graphs with identical topics run at once (each on its own ROS_DOMAIN_ID): each bag
+    holds exactly its own episodes and no force from the other graph reached a sim (stale
+    forces would count it). The same cells on a local Ray instance give the same rewards."""
+    local = run_sweep(_cells(), str(tmp_path / "local"), backend="local", workers=2)
+    assert [r["key"] for r in local] == [c.key for c in _cells()]
+    assert len({r["domain_id"] for r in local}) == 2
+    for r in local:
+        assert r["episodes"] == 3 and r["stale_forces"] == 0 and r["lockstep_timeouts"] == 0
+        assert rewards_from_bag(str(tmp_path / "local" / r["bag"])) == r["rewards"]
+    remote = run_sweep(_cells(), str(tmp_path / "ray"), backend="ray")
+    assert [r["rewards"] for r in remote] == [r["rewards"] for r in local]
+    assert len(ResultStore(str(tmp_path / "ray")).load()) == 2
+
+
+def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--fixations", "1.0", "0.9", "0.8",
+           "--sensors", "true", "--controllers", "hinf", "--episodes", "3", "--workers", "1", "--out", str(out)]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    store = ResultStore(str(out))
+    try:
+        t0 = time.monotonic()
+        while not store.load() and time.monotonic() - t0 < 120:
+            time.sleep(0.2)
+        assert store.load(), "no cell finished within 120 s"
+        p.send_signal(signal.SIGINT)
+        assert p.wait(timeout=60) == 130
+    finally:
+        if p.poll() is None:
+            p.kill()
+    first = store.load()
+    assert 1 <= len(first) < 3
+    rc = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)
+    assert rc.returncode == 0, rc.stderr[-2000:]
+    with open(store.path) as f:
+        keys = [json.loads(line)["key"] for line in f]
+    assert len(keys) == len(set(keys)) == 3  # finished cells were not run again
+    for k, rec in first.items():
+        assert store.load()[k] == rec
+    report = json.loads(rc.stdout.strip().splitlines()[-1])
+    assert [c["fixation"] for c in report["cells"]] == [1.0, 0.9, 0.8]
+    assert {"mean_reward", "success_rate", "p25", "p50", "p75", "bound", "hinf_T"} <= set(report["cells"][0])
+    for name in ("results.json", "tab1.md", "fig2.png"):
+        assert (out / name).stat().st_size > 0
+    assert any(t["trend"] == "worse with lower l0" for t in report["trends"])
+
+
+def test_graph_and_in_process_env_agree_within_sampling_error(tmp_path):
+    """The cross-check: H-infinity on true z and on depth images at l0 = 1.0, through the graph
+    and through the Gymnasium env from the same seed; the means agree within three standard
+    errors of their difference (plus one step)."""
+    from cartpole_control.rollout import env_episodes, shipped_controller
+    from cartpole_control.z_history_env import ZHistoryEnv
+
+    cells = grid([1.0], ["true", "depth"], ["hinf"], [3], 8)
+    graph = run_sweep(cells, str(tmp_path), backend="local", workers=1)
+    for cell, rec in zip(cells, graph):
+        env = ZHistoryEnv(cell.sensor, cell.fixation)
+        try:
+            mine = env_episodes(env, shipped_controller("hinf", cell.sensor, cell.fixation), cell.episodes, cell.seed)
+        finally:
+            env.close()
+        a, b = score(rec["rewards"]), score(mine)
+        tol = 3 * np.hypot(a["stderr"], b["stderr"]) + 1
+        assert abs(a["mean_reward"] - b["mean_reward"]) <= tol, (cell.key, rec["rewards"], mine)
