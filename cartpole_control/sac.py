@@ -13,6 +13,13 @@ import numpy as np
 from .z_history import HISTORY, ZHistory
 
 POLICY_DIR = os.path.join(os.path.dirname(__file__), "policies")
+NET_ARCH = [256, 256]  # actor and critics, ReLU (Appendix F)
+
+
+def policy_kwargs() -> dict:
+    """The networks every shipped policy has: 256-256 ReLU MLPs on the raw z history for the
+    actor and both critics (Appendix F)."""
+    return {"net_arch": list(NET_ARCH)}
 
 
 def policy_path(sensor: str, fixation_m: float) -> str:

@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from cartpole_control.hinf import HinfController, controller_path  # noqa: E402
-from cartpole_control.sac import SacController, policy_path  # noqa: E402
+from cartpole_control.sac import SacController, policy_kwargs, policy_path  # noqa: E402
 from cartpole_perception.estimator import FixationEstimator  # noqa: E402
 from cartpole_sim.graph import GraphSpec, run_graph  # noqa: E402
 from cartpole_sim.simulation import Simulation  # noqa: E402
@@ -66,7 +66,7 @@ def sac_policy(sensor: str, l0: float, tmpdir: str) -> tuple[str, bool]:
         from cartpole_control.z_history_env import ZHistoryEnv
 
         env = ZHistoryEnv("true", l0)
-        SAC("MlpPolicy", env, buffer_size=1, learning_starts=0, policy_kwargs={"net_arch": [256, 256]},
+        SAC("MlpPolicy", env, buffer_size=1, learning_starts=0, policy_kwargs=policy_kwargs(),
             device="cpu", seed=0).save(path)
         env.close()
     return path, False

@@ -40,7 +40,7 @@ from stable_baselines3 import SAC  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_control.sac import SacController, policy_path  # noqa: E402
+from cartpole_control.sac import SacController, policy_kwargs, policy_path  # noqa: E402
 from cartpole_control.rollout import evaluate  # noqa: E402
 from cartpole_control.z_history_env import ZHistoryEnv  # noqa: E402
 
@@ -50,7 +50,7 @@ ALPHA = {"true": 0.2, "depth": 0.2, "rgb": 0.01}  # Appendix F
 class Progress(BaseCallback):
     """Episode log (CSV), progress bar, checkpoints, early stopping."""
 
-    def __init__(self, cell_dir, total, max_episodes, checkpoint_every, evaluate_fn, log_every=20):
+    def __init__(self, cell_dir, total, max_episodes, checkpoint_every, evaluate_fn, resumed_at=0):
         super().__init__()
         self.cell_dir, self.total, self.max_episodes = cell_dir, total, max_episodes
         self.checkpoint_every, self.evaluate_fn = checkpoint_every, evaluate_fn
@@ -58,7 +58,15 @@ class Progress(BaseCallback):
         self.rewards = []
         if os.path.exists(self.csv_path):
             with open(self.csv_path) as f:
-                self.rewards = [float(r["reward"]) for r in csv.DictReader(f)]
+                rows = list(csv.DictReader(f))
+            # episodes a killed run logged after its last checkpoint are not in the resumed model
+            kept = [r for r in rows if int(r["env_steps"]) <= resumed_at]
+            if len(kept) < len(rows):
+                with open(self.csv_path, "w", newline="") as f:
+                    w = csv.DictWriter(f, fieldnames=["episode", "env_steps", "reward", "wall_s"])
+                    w.writeheader()
+                    w.writerows(kept)
+            self.rewards = [float(r["reward"]) for r in kept]
         self.t0 = time.monotonic()
         self.wall_before = 0.0
         self.bar = None
@@ -150,7 +158,7 @@ def train_cell(sensor, l0, a, command) -> dict:
     else:
         model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=min(a.steps, 1_000_000),
                     batch_size=a.batch_size, tau=0.005, gamma=0.99, ent_coef=ALPHA[sensor],
-                    learning_starts=a.learning_starts, policy_kwargs={"net_arch": [256, 256]},
+                    learning_starts=a.learning_starts, policy_kwargs=policy_kwargs(),
                     seed=a.seed, device="cpu")
     eval_env = ZHistoryEnv(sensor, l0, estimator=env.estimator)
     eval_env.sim.seed(a.seed + 10_000)
@@ -159,7 +167,7 @@ def train_cell(sensor, l0, a, command) -> dict:
         ctrl = SacController(m)
         return {k: v for k, v in evaluate(eval_env.sim, ctrl, eval_env.estimator, 20).items() if k != "rewards"}
 
-    cb = Progress(cell_dir, a.steps, a.max_episodes, a.checkpoint_every, eval_fn)
+    cb = Progress(cell_dir, a.steps, a.max_episodes, a.checkpoint_every, eval_fn, model.num_timesteps)
     remaining = a.steps - model.num_timesteps
     if remaining > 0 and len(cb.rewards) < a.max_episodes:
         model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
