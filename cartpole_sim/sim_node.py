@@ -421,7 +421,9 @@ class SimNode(Node):
         if self.latencies_s:
             lat = np.array(self.latencies_s) * 1e3
             out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-                                 "max": float(lat.max())}
+                                 "max": float(lat.max()), "mean": float(lat.mean())}
+        # wall time inside episodes; the rest of wall_s is spent in reset handshakes
+        out["stepping_wall_s"] = self.stepping_wall_s
         if self.mode == "realtime":
             out["achieved_rate_hz"] = total_steps / self.stepping_wall_s if self.stepping_wall_s else 0.0
             out["scheduler"] = "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO else "SCHED_OTHER"

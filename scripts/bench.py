@@ -14,6 +14,9 @@ Measures, in one run on one machine (issue 8):
       sim measures from the frame's stamp to the arrival of the force that answers it);
   (e) peak resident memory of every process, and its growth from the end of warm-up (10% of
       the wall time) to the end (95% of it) over a --memory-steps lockstep run.
+Each graph cell of (a) is also profiled from the sim's clocks: ms per step in resets, in the
+frame -> force path (perception, controller, three DDS hops) and on the sim's side, each split
+into compute (the floor of (c)) and what the graph adds; the report names the largest addition.
 (d) and (e) size their episode counts from (a)'s mean episode length, 1.3x over, so they run
 at least about the steps asked; the report gives the steps run.
 
@@ -86,7 +89,33 @@ def graph_cell(name, sensor, l0, episodes, seed, domain, sac_path) -> dict:
     r = run_graph(GraphSpec(controller=name, sensor=sensor, fixation=l0, episodes=episodes, seed=seed,
                             domain_id=domain, controller_params=graph_params(name, sac_path)), timeout_s=900)
     return {"steps": r["steps"], "steps_per_s": r["steps_per_s"], "mean_reward": r["mean_reward"],
-            "latency_ms": r.get("latency_ms"), "lockstep_timeouts": r["lockstep_timeouts"]}
+            "latency_ms": r.get("latency_ms"), "lockstep_timeouts": r["lockstep_timeouts"],
+            "profile_ms": step_profile(r)}
+
+
+def step_profile(summary: dict) -> dict:
+    """Where one lockstep step's wall time goes [ms/step], from the sim's own clocks: resets
+    (start event to first frame, every controller acknowledging), frame -> force (from the
+    frame's publication to its force's arrival: perception and controller compute and three
+    transports with their executor wake-ups), and the sim's side (physics, render, publishing)."""
+    steps = max(summary["steps"], 1)
+    total = 1e3 * summary["wall_s"] / steps
+    resets = 1e3 * (summary["wall_s"] - summary.get("stepping_wall_s", summary["wall_s"])) / steps
+    loop = (summary.get("latency_ms") or {}).get("mean", float("nan"))
+    return {"total": total, "resets": resets, "frame_to_force": loop, "sim_side": total - resets - loop}
+
+
+def split_profile(profile: dict, stages: dict, sensor: str, controller: str) -> dict:
+    """profile_ms split into compute (the stage floor) and what the graph adds to it."""
+    perception = 0.0 if sensor == "true" else stages[f"cnn_{sensor}"]
+    sim_compute = stages["physics_step"] + (0.0 if sensor == "true" else stages["render"])
+    loop_compute = perception + stages[f"controller_{controller}"]
+    parts = {"resets": profile["resets"],
+             "transport_and_executors": profile["frame_to_force"] - loop_compute,
+             "sim_publish_and_executor": profile["sim_side"] - sim_compute,
+             "compute": loop_compute + sim_compute}
+    top = max((k for k in parts if k != "compute"), key=parts.get)
+    return {**parts, "largest_overhead": top, "largest_overhead_share": parts[top] / profile["total"]}
 
 
 def inprocess_cell(name, sensor, l0, episodes, seed, sac_path) -> dict:
@@ -225,6 +254,18 @@ def markdown(res: dict) -> str:
                      f"{f['slowest']} ({100 * f['slowest_share']:.0f}%) | "
                      f"{1e3 / g['steps_per_s'] - f['floor_ms']:.2f} | {g['mean_reward']:.0f} / {p['mean_reward']:.0f} |")
     lines += ["", "Per-stage floor, median ms per call: " + ", ".join(f"{k} {v:.3f}" for k, v in res["stages"].items()) + "."]
+    lines += ["", "Where a graph step's wall time goes, ms per step (the sim's clocks; compute = the stage floor "
+              "of physics, render, CNN and controller; transport = the frame -> force time beyond perception and "
+              "controller compute: three DDS hops and their executor wake-ups; sim publish = the sim's time beyond "
+              "physics and render):", "",
+              "| sensor | controller | total | compute | transport + executors | sim publish + executor | resets | largest overhead (share of total) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for key, g in res["graph"].items():
+        sensor, name = key.split("/")
+        sp = split_profile(g["profile_ms"], res["stages"], sensor, name)
+        lines.append(f"| {sensor} | {name} | {g['profile_ms']['total']:.2f} | {sp['compute']:.2f} | "
+                     f"{sp['transport_and_executors']:.2f} | {sp['sim_publish_and_executor']:.2f} | {sp['resets']:.2f} | "
+                     f"{sp['largest_overhead']} ({100 * sp['largest_overhead_share']:.0f}%) |")
     rt = res.get("realtime")
     if rt:
         lat = rt["latency_ms"] or {}

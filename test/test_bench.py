@@ -20,6 +20,21 @@ def test_floor_sums_the_stages_of_each_sensor_and_names_the_largest():
     assert f["depth/hinf"]["slowest_share"] == pytest.approx(1.5 / 2.01)
 
 
+def test_step_profile_parts_add_up_and_name_the_largest_overhead():
+    summary = {"steps": 1000, "wall_s": 2.0, "stepping_wall_s": 1.8, "latency_ms": {"mean": 1.2}}
+    p = bench.step_profile(summary)
+    assert p["total"] == pytest.approx(2.0) and p["resets"] == pytest.approx(0.2)
+    assert p["sim_side"] == pytest.approx(2.0 - 0.2 - 1.2)
+    stages = {"physics_step": 0.1, "render": 0.4, "cnn_depth": 0.5, "cnn_rgb": 2.0,
+              "controller_hinf": 0.1, "controller_sac": 0.2}
+    sp = bench.split_profile(p, stages, "depth", "hinf")
+    assert sp["compute"] == pytest.approx(0.1 + 0.4 + 0.5 + 0.1)
+    assert sp["transport_and_executors"] == pytest.approx(1.2 - 0.6)
+    assert sp["sim_publish_and_executor"] == pytest.approx(0.6 - 0.5)
+    assert sp["compute"] + sp["transport_and_executors"] + sp["sim_publish_and_executor"] + sp["resets"] == pytest.approx(2.0)
+    assert sp["largest_overhead"] == "transport_and_executors"
+
+
 def test_memory_growth_is_from_warm_up_to_near_the_end():
     m = bench.MemorySampler()
     # 0..100 s: perception grows from 100 to 110 MiB after warm-up; the last sample (a node
@@ -40,6 +55,9 @@ def test_a_small_run_writes_the_report_and_the_json_line(tmp_path, domain_id, ca
     line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert line["graph_steps_per_s"]["true"]["hinf"] > 50
     assert line["inprocess_steps_per_s"]["true"]["hinf"] > 50
-    assert (tmp_path / "bench.md").read_text().count("| true | hinf |") == 1
+    assert (tmp_path / "bench.md").read_text().count("| true | hinf |") == 2  # throughput and profile
     saved = json.loads((tmp_path / "bench.json").read_text())
+    prof = saved["graph"]["true/hinf"]["profile_ms"]
+    assert prof["frame_to_force"] > 0 and prof["resets"] >= 0 and prof["sim_side"] > 0
+    assert prof["total"] == pytest.approx(1e3 / saved["graph"]["true/hinf"]["steps_per_s"], rel=0.05)
     assert saved["graph"]["true/hinf"]["mean_reward"] == 500.0  # the shipped controller balances
