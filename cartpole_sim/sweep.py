@@ -2,7 +2,7 @@
 
 A cell is (fixation l0, sensor, controller, seed). ``run_cell`` starts the cell's graph in
 lockstep on its own ROS_DOMAIN_ID (discovery kept on this host, so parallel cells do not hear
-each other), records it to ``OUT/bags/<cell>/`` and scores it from that bag's episode events:
+each other), records it to ``<bag root>/<cell>/`` and scores it from that bag's episode events:
 mean reward (steps survived), success rate (reached 500 steps), reward percentiles 25/50/75,
 steps/s. ``ResultStore`` appends each finished cell to ``OUT/cells.jsonl`` at once, so an
 interrupted sweep loses no finished cell and a rerun resumes with the cells that are missing.
@@ -66,16 +66,16 @@ def rewards_from_bag(bag_dir: str) -> list[int]:
     return [ev["steps"] for _, ev in sorted(events.items()) if ev.get("steps") is not None]
 
 
-def run_cell(cell: Cell, out_dir: str, domain_id: int, bag_images: bool = False,
+def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False,
              timeout_s: float | None = None, progress_path: str | None = None) -> dict:
     """Run one cell through the graph, record it, and score it from its bag.
 
-    The bag goes to OUT/bags/<cell.key>/ (an unfinished one from an interrupted run is
+    The bag goes to BAG_ROOT/<cell.key>/ (an unfinished one from an interrupted run is
     replaced). Camera images are recorded only with bag_images (a 100-episode image cell is
     several hundred MB; the images are reproducible from the recorded states and seed).
     Raises RuntimeError if the bag's episodes disagree with the sim's own count.
     """
-    bag = os.path.join(out_dir, "bags", cell.key)
+    bag = os.path.join(bag_root, cell.key)
     if os.path.exists(bag):
         shutil.rmtree(bag)
     os.makedirs(os.path.dirname(bag), exist_ok=True)
@@ -95,7 +95,7 @@ def run_cell(cell: Cell, out_dir: str, domain_id: int, bag_images: bool = False,
             "wall_s": time.monotonic() - t0, "domain_id": domain_id,
             "lockstep_timeouts": summary.get("lockstep_timeouts", 0),
             "stale_forces": summary.get("stale_forces", 0),
-            "bag": os.path.relpath(bag, out_dir)}
+            "bag": bag}
 
 
 class ResultStore:
@@ -139,8 +139,10 @@ def read_progress(path: str) -> int:
 
 def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: int | None = None,
               address: str | None = None, bag_images: bool = False, timeout_s: float | None = None,
-              on_result=None, on_progress=None) -> list[dict]:
+              on_result=None, on_progress=None, bag_root: str | None = None) -> list[dict]:
     """Run the cells not yet in OUT/cells.jsonl; return every cell's record, in grid order.
+
+    Bags go to bag_root/<cell>/ (default OUT/bags).
 
     on_result(record) is called as each cell finishes (after it is stored); on_progress(steps)
     with the steps of the running cells, about once a second. A failing cell raises after the
@@ -152,7 +154,8 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
     done = store.load()
     todo = [(i, c) for i, c in enumerate(cells) if c.key not in done]
     workers = max(1, workers or os.cpu_count() or 1)
-    args = [(c, out_dir, DOMAIN_BASE + i % DOMAIN_SPAN, bag_images, timeout_s, _progress_file(c))
+    bag_root = os.path.abspath(bag_root or os.path.join(out_dir, "bags"))
+    args = [(c, bag_root, DOMAIN_BASE + i % DOMAIN_SPAN, bag_images, timeout_s, _progress_file(c))
             for i, c in todo]
 
     def finished(rec):

@@ -2,8 +2,8 @@
 """Evaluation sweep: fixation x observation x controller x seed, through the ROS graph.
 
 Every cell runs the graph in lockstep (sim -> perception -> controller -> sim) with the shipped
-perception model and controller, on its own ROS_DOMAIN_ID, is recorded to OUT/bags/<cell>/
-(rosbag2 MCAP; camera images only with --bag-images) and is scored from that bag
+perception model and controller, on its own ROS_DOMAIN_ID, is recorded to BAGS/<cell>/
+(rosbag2 MCAP, default bags/sweep/<name of OUT>/; camera images only with --bag-images) and is scored from that bag
 (cartpole_sim/sweep.py). Finished cells are appended to OUT/cells.jsonl as they finish: a
 crash or Ctrl-C loses no finished cell, and rerunning the same command resumes.
 
@@ -232,6 +232,8 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", choices=BACKENDS, default="local")
     ap.add_argument("--address", default=None, help="ray: a cluster address ('auto' joins a running one)")
     ap.add_argument("--workers", type=int, default=None, help="local: cells at once (default: CPUs)")
+    ap.add_argument("--bags", default=None, metavar="DIR",
+                    help="where the cells' bags go (default bags/sweep/<name of OUT>; bags/ is not committed)")
     ap.add_argument("--bag-images", action="store_true", help="also record the camera images")
     ap.add_argument("--timeout", type=float, default=None, help="seconds a cell may take (default: none)")
     ap.add_argument("--report-only", action="store_true", help="rewrite the report from OUT/cells.jsonl")
@@ -249,6 +251,7 @@ def main(argv=None) -> int:
         print("sweep: shipped models missing:\n  " + "\n  ".join(missing), file=sys.stderr)
         return 2
     os.makedirs(a.out, exist_ok=True)
+    bags = a.bags or os.path.join(ROOT, "bags", "sweep", os.path.basename(os.path.abspath(a.out)))
     command = " ".join(["python", "scripts/sweep.py"] + (argv if argv is not None else sys.argv[1:]))
     t0 = time.monotonic()
     if a.report_only:
@@ -275,7 +278,7 @@ def main(argv=None) -> int:
         bar_cells.update(sum(c.key in ResultStore(a.out).load() for c in cells))
         try:
             records = run_sweep(cells, a.out, backend=a.backend, workers=a.workers, address=a.address,
-                                bag_images=a.bag_images, timeout_s=a.timeout,
+                                bag_images=a.bag_images, timeout_s=a.timeout, bag_root=bags,
                                 on_result=on_result, on_progress=on_progress)
         except KeyboardInterrupt:
             print(f"\nsweep: interrupted; finished cells are in {a.out}/cells.jsonl, rerun to resume",

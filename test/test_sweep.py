@@ -46,7 +46,8 @@ def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_pat
     assert len({r["domain_id"] for r in local}) == 2
     for r in local:
         assert r["episodes"] == 3 and r["stale_forces"] == 0 and r["lockstep_timeouts"] == 0
-        assert rewards_from_bag(str(tmp_path / "local" / r["bag"])) == r["rewards"]
+        assert r["bag"].startswith(str(tmp_path / "local" / "bags"))
+        assert rewards_from_bag(r["bag"]) == r["rewards"]
     remote = run_sweep(_cells(), str(tmp_path / "ray"), backend="ray")
     assert [r["rewards"] for r in remote] == [r["rewards"] for r in local]
     assert len(ResultStore(str(tmp_path / "ray")).load()) == 2
@@ -55,7 +56,8 @@ def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_pat
 def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path):
     out = tmp_path / "sweep"
     cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--fixations", "1.0", "0.9", "0.8",
-           "--sensors", "true", "--controllers", "hinf", "--episodes", "3", "--workers", "1", "--out", str(out)]
+           "--sensors", "true", "--controllers", "hinf", "--episodes", "3", "--workers", "1", "--out", str(out),
+           "--bags", str(tmp_path / "bags")]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     store = ResultStore(str(out))
@@ -87,18 +89,20 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
 
 
 def test_graph_and_in_process_env_agree_within_sampling_error(tmp_path):
-    """The cross-check: H-infinity on true z and on depth images at l0 = 1.0, through the graph
-    and through the Gymnasium env from the same seed; the means agree within three standard
-    errors of their difference (plus one step)."""
+    """The cross-check: H-infinity on true z and on depth images and the shipped SAC policy on
+    true z, at l0 = 1.0, through the graph (the SAC node as a real process) and through the
+    Gymnasium env from the same seed; the means agree within three standard errors of their
+    difference (plus one step)."""
     from cartpole_control.rollout import env_episodes, shipped_controller
     from cartpole_control.z_history_env import ZHistoryEnv
 
-    cells = grid([1.0], ["true", "depth"], ["hinf"], [3], 8)
+    cells = grid([1.0], ["true", "depth"], ["hinf"], [3], 8) + grid([1.0], ["true"], ["sac"], [3], 8)
     graph = run_sweep(cells, str(tmp_path), backend="local", workers=1)
     for cell, rec in zip(cells, graph):
         env = ZHistoryEnv(cell.sensor, cell.fixation)
         try:
-            mine = env_episodes(env, shipped_controller("hinf", cell.sensor, cell.fixation), cell.episodes, cell.seed)
+            ctrl = shipped_controller(cell.controller, cell.sensor, cell.fixation)
+            mine = env_episodes(env, ctrl, cell.episodes, cell.seed)
         finally:
             env.close()
         a, b = score(rec["rewards"]), score(mine)
