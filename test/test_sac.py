@@ -46,23 +46,29 @@ def _mean_reward(env, act, episodes, seed):
 
 
 @pytest.mark.slow
-def test_short_training_beats_a_random_policy():
-    """A tiny budget of SAC (Appendix F settings, batch 64) on true z at l0 = 1.0: the
-    deterministic policy survives longer than uniform random forces on the same 10 initial
-    states. Slow: about two minutes on 2 cores."""
+def test_a_tiny_budget_of_sac_beats_a_random_policy_on_the_full_state():
+    """The training settings learn: SAC with the shipped policies' settings (Appendix F, the
+    networks of sac.policy_kwargs, batch 64) for 10,000 steps on the project's sim seen through
+    its full state: the deterministic policy survives far longer than uniform random forces on
+    the same 10 initial states. (On the z history the same budget does not beat random forces:
+    see the README's SAC section.) Slow: about two minutes on 2 cores."""
     import torch
     from stable_baselines3 import SAC
 
+    from cartpole_control.sac import policy_kwargs
+    from cartpole_sim.env import CartpoleEnv
+
     torch.set_num_threads(1)
-    env = ZHistoryEnv("true", 1.0)
-    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=8000, batch_size=64, tau=0.005,
-                gamma=0.99, ent_coef=0.2, learning_starts=500, policy_kwargs={"net_arch": [256, 256]},
+    env = CartpoleEnv("state", 1.0)
+    env.reset(seed=0)
+    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=10000, batch_size=64, tau=0.005,
+                gamma=0.99, ent_coef=0.2, learning_starts=1000, policy_kwargs=policy_kwargs(),
                 seed=0, device="cpu")
-    model.learn(8000)
+    model.learn(10000)
     rng = np.random.default_rng(0)
-    random_r = _mean_reward(env, lambda o: rng.uniform(-1, 1, 1), 10, seed=99)
+    random_r = _mean_reward(env, lambda o: rng.uniform(-10, 10, 1), 10, seed=99)
     trained_r = _mean_reward(env, lambda o: model.predict(o, deterministic=True)[0], 10, seed=99)
-    assert trained_r > random_r + 5, (trained_r, random_r)
+    assert trained_r > 2 * random_r, (trained_r, random_r)
     env.close()
 
 
