@@ -237,6 +237,7 @@ def main(argv=None) -> int:
     ap.add_argument("--bag-images", action="store_true", help="also record the camera images")
     ap.add_argument("--timeout", type=float, default=None, help="seconds a cell may take (default: none)")
     ap.add_argument("--report-only", action="store_true", help="rewrite the report from OUT/cells.jsonl")
+    ap.add_argument("--fresh", action="store_true", help="forget OUT/cells.jsonl and run every cell again")
     ap.add_argument("--json", action="store_true", help="last stdout line: the report as one JSON object")
     a = ap.parse_args(argv)
     if a.episodes < 1:
@@ -245,6 +246,8 @@ def main(argv=None) -> int:
         ap.error("fixations must be in (0, 1]")
     if a.address and a.backend != "ray":
         ap.error("--address needs --backend ray")
+    if a.fresh and a.report_only:
+        ap.error("--fresh and --report-only exclude each other")
     cells = grid(a.fixations, a.sensors, a.controllers, a.seeds, a.episodes)
     missing = missing_models(cells)
     if missing:
@@ -254,6 +257,8 @@ def main(argv=None) -> int:
     bags = a.bags or os.path.join(ROOT, "bags", "sweep", os.path.basename(os.path.abspath(a.out)))
     command = " ".join(["python", "scripts/sweep.py"] + (argv if argv is not None else sys.argv[1:]))
     t0 = time.monotonic()
+    if a.fresh and os.path.exists(os.path.join(a.out, "cells.jsonl")):
+        os.remove(os.path.join(a.out, "cells.jsonl"))
     if a.report_only:
         from cartpole_sim.sweep import ResultStore
 
