@@ -127,8 +127,11 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
             {"bag": os.path.abspath(spec.bag), "chunk_size": int(spec.bag_chunk_size)}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
     cmds["sim"] = py + ["cartpole_sim.sim_node"] + _params(sim)
     if input_kind == "fixation":
+        # perception takes its input only once every /cartpole/fixation reader has matched
+        # (the controller and, with a bag, the recorder), so no fixation is published unheard
         cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(
-            {"sensor": spec.sensor, "fixation": float(spec.fixation)})
+            {"sensor": spec.sensor, "fixation": float(spec.fixation),
+             "fixation_readers": 1 + bool(spec.bag)})
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
     if spec.controller == "lqr":
         ctrl["pole_model"] = spec.pole_model
