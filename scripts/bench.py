@@ -121,25 +121,19 @@ def split_profile(profile: dict, stages: dict, sensor: str, controller: str) -> 
 def inprocess_cell(name, sensor, l0, episodes, seed, sac_path) -> dict:
     """The same loop through the Gymnasium env (ZHistoryEnv: the project's sim and the same
     FixationEstimator), the controller answering the newest z of each observation."""
+    from cartpole_control.rollout import env_episodes
     from cartpole_control.z_history_env import ZHistoryEnv
 
     env = ZHistoryEnv(sensor, l0)
     try:
         ctrl = make_controller(name, sensor, l0, sac_path)
-        steps, rewards = 0, []
         t0 = time.perf_counter()
-        for ep in range(episodes):
-            obs, _ = env.reset(seed=seed if ep == 0 else None)
-            ctrl.reset()
-            total, done = 0.0, False
-            while not done:
-                u = ctrl.act(float(obs[-1]))
-                obs, r, terminated, truncated, _ = env.step([u / env.force_scale_n])
-                total, steps, done = total + r, steps + 1, terminated or truncated
-            rewards.append(total)
+        rewards = env_episodes(env, ctrl, episodes, seed)
         wall = time.perf_counter() - t0
     finally:
         env.close()
+    # every step of an episode is one env step, the failing one included
+    steps = int(np.sum(rewards)) + sum(r < 500 for r in rewards)
     return {"steps": steps, "steps_per_s": steps / wall, "mean_reward": float(np.mean(rewards))}
 
 

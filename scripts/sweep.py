@@ -111,33 +111,26 @@ def trends(cells: list[dict]) -> list[dict]:
     sensors = [s for s in SENSORS if any(x["sensor"] == s for x in cells)]
     out = []
 
-    def not_better(a, b):  # a (the harder cell) is not better than b
-        tol = 2 * float(np.hypot(a["stderr"], b["stderr"]))
-        return a["mean_reward"] <= b["mean_reward"] + tol
+    def ordering(trend, c, pairs):
+        """pairs: (harder cell's label, harder (f, s), easier label, easier (f, s)); the trend
+        holds when no harder cell beats its easier one by more than the sampling noise."""
+        steps, fails = 0, []
+        for la, (fa, sa), lb, (fb, sb) in pairs:
+            a, b = _get(cells, fa, sa, c), _get(cells, fb, sb, c)
+            if a and b:
+                steps += 1
+                if a["mean_reward"] > b["mean_reward"] + 2 * float(np.hypot(a["stderr"], b["stderr"])):
+                    fails.append(f"{la} {a['mean_reward']:.1f} > {lb} {b['mean_reward']:.1f}")
+        return {"trend": trend, "controller": c, "checked": steps, "held": steps > 0 and not fails,
+                "exceptions": fails}
 
     for c in sorted({x["controller"] for x in cells}):
         if len(fixes) > 1:
-            steps, fails = 0, []
-            for s in sensors:
-                for hi, lo in zip(fixes, fixes[1:]):
-                    a, b = _get(cells, lo, s, c), _get(cells, hi, s, c)
-                    if a and b:
-                        steps += 1
-                        if not not_better(a, b):
-                            fails.append(f"{s}: l0 {lo} {a['mean_reward']:.1f} > l0 {hi} {b['mean_reward']:.1f}")
-            out.append({"trend": "worse with lower l0", "controller": c, "checked": steps,
-                        "held": steps > 0 and not fails, "exceptions": fails})
+            out.append(ordering("worse with lower l0", c, [
+                (f"{s}: l0 {lo}", (lo, s), f"l0 {hi}", (hi, s)) for s in sensors for hi, lo in zip(fixes, fixes[1:])]))
         if len(sensors) > 1:
-            steps, fails = 0, []
-            for f in fixes:
-                for good, bad in zip(sensors, sensors[1:]):
-                    a, b = _get(cells, f, bad, c), _get(cells, f, good, c)
-                    if a and b:
-                        steps += 1
-                        if not not_better(a, b):
-                            fails.append(f"l0 {f}: {bad} {a['mean_reward']:.1f} > {good} {b['mean_reward']:.1f}")
-            out.append({"trend": "worse from true z to depth to RGB", "controller": c, "checked": steps,
-                        "held": steps > 0 and not fails, "exceptions": fails})
+            out.append(ordering("worse from true z to depth to RGB", c, [
+                (f"l0 {f}: {bad}", (f, bad), good, (f, good)) for f in fixes for good, bad in zip(sensors, sensors[1:])]))
         if len(fixes) > 1 and len(sensors) > 1:
             hi = 1.0 if 1.0 in fixes else fixes[0]
             lo = 0.8 if 0.8 in fixes and hi != 0.8 else fixes[-1]  # the paper compares 1.0 and 0.8
@@ -295,6 +288,10 @@ def main(argv=None) -> int:
     meta = {"command": command, "episodes": a.episodes, "seeds": a.seeds, "backend": a.backend,
             "wall_s": time.monotonic() - t0,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"}
+    previous = os.path.join(a.out, "results.json")
+    if a.report_only and os.path.exists(previous):
+        with open(previous) as f:
+            meta = json.load(f)["meta"]  # the run's command, machine and wall time, not this rewrite
     rep = report(a.out, records, meta)
     for x in rep["cells"]:
         print(f"l0 {x['fixation']:.1f} {x['sensor']:>5} {x['controller']:>4}: mean reward {x['mean_reward']:6.1f}, "
