@@ -8,10 +8,11 @@ perception model and controller, on its own ROS_DOMAIN_ID, is recorded to BAGS/<
 crash or Ctrl-C loses no finished cell, and rerunning the same command resumes.
 
 The report (written after the run, or alone with --report-only) in OUT:
-  results.json  one object per (fixation, sensor, controller), the seeds pooled: episodes,
-                mean_reward, success_rate, p25, p50, p75, steps_per_s; H-infinity cells also
-                the Theorem 1 bound and the controller's achieved ||T||inf (from its record);
-                the paper's Tab. 1 numbers beside ours; and the trend checks;
+  results.json  a list, one object per (fixation, sensor, controller), the seeds pooled:
+                episodes, mean_reward, success_rate, p25, p50, p75, stderr, steps_per_s;
+                H-infinity cells also the Theorem 1 bound and the controller's achieved
+                ||T||inf (from its record); the paper's Tab. 1 numbers beside ours;
+  summary.json  the run (command, machine, wall time) and the trend checks;
   tab1.md       Tab. 1 (mean reward, success rate) ours against the paper, and the trends;
   fig2.png      mean reward and success rate against l0, per observation and controller.
 
@@ -207,7 +208,9 @@ def report(out_dir: str, records: list[dict], meta: dict) -> dict:
     cells = aggregate(records)
     checks = trends(cells)
     with open(os.path.join(out_dir, "results.json"), "w") as f:
-        json.dump({"meta": meta, "cells": cells, "trends": checks}, f, indent=1)
+        json.dump(cells, f, indent=1)
+    with open(os.path.join(out_dir, "summary.json"), "w") as f:
+        json.dump({"meta": meta, "trends": checks}, f, indent=1)
     with open(os.path.join(out_dir, "tab1.md"), "w") as f:
         f.write(markdown(cells, checks, meta))
     plot(cells, os.path.join(out_dir, "fig2.png"))
@@ -288,7 +291,7 @@ def main(argv=None) -> int:
     meta = {"command": command, "episodes": a.episodes, "seeds": a.seeds, "backend": a.backend,
             "wall_s": time.monotonic() - t0,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"}
-    previous = os.path.join(a.out, "results.json")
+    previous = os.path.join(a.out, "summary.json")
     if a.report_only and os.path.exists(previous):
         with open(previous) as f:
             meta = json.load(f)["meta"]  # the run's command, machine and wall time, not this rewrite

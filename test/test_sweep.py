@@ -83,8 +83,10 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
     report = json.loads(rc.stdout.strip().splitlines()[-1])
     assert [c["fixation"] for c in report["cells"]] == [1.0, 0.9, 0.8]
     assert {"mean_reward", "success_rate", "p25", "p50", "p75", "bound", "hinf_T"} <= set(report["cells"][0])
-    for name in ("results.json", "tab1.md", "fig2.png"):
+    for name in ("results.json", "summary.json", "tab1.md", "fig2.png"):
         assert (out / name).stat().st_size > 0
+    saved = json.loads((out / "results.json").read_text())
+    assert isinstance(saved, list) and saved == report["cells"]
     assert any(t["trend"] == "worse with lower l0" for t in report["trends"])
 
 
