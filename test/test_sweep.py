@@ -110,3 +110,15 @@ def test_graph_and_in_process_env_agree_within_sampling_error(tmp_path):
         a, b = score(rec["rewards"]), score(mine)
         tol = 3 * np.hypot(a["stderr"], b["stderr"]) + 1
         assert abs(a["mean_reward"] - b["mean_reward"]) <= tol, (cell.key, rec["rewards"], mine)
+
+
+def test_missing_shipped_models_stop_the_sweep_with_their_names(tmp_path):
+    """A cell without its shipped models (l0 = 0.55 has none) exits 2 before any graph starts,
+    naming each missing file and the script that makes it."""
+    cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--fixations", "0.55",
+           "--sensors", "depth", "--controllers", "sac", "hinf", "--out", str(tmp_path)]
+    rc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert rc.returncode == 2
+    for name in ("depth_l0_0.55.pt", "sac_depth_l0_0.55.zip", "train_perception.py", "train_sac.py", "synthesize.py"):
+        assert name in rc.stderr, rc.stderr
+    assert not (tmp_path / "cells.jsonl").exists()
