@@ -3,8 +3,8 @@
 
 Every cell runs the graph in lockstep (sim -> perception -> controller -> sim) with the shipped
 perception model and controller, on its own ROS_DOMAIN_ID, is recorded to BAGS/<cell>/
-(rosbag2 MCAP, default bags/sweep/<name of OUT>/; camera images only with --bag-images) and is scored from that bag
-(cartpole_sim/sweep.py). Finished cells are appended to OUT/cells.jsonl as they finish: a
+(rosbag2 MCAP; BAGS defaults to bags/sweep/<name of OUT>/; camera images only with
+--bag-images) and is scored from that bag (cartpole_sim/sweep.py). Finished cells are appended to OUT/cells.jsonl as they finish: a
 crash or Ctrl-C loses no finished cell, and rerunning the same command resumes.
 
 The report (written after the run, or alone with --report-only) in OUT:
