@@ -43,7 +43,7 @@ from cartpole_sim.sweep import BACKENDS, grid, run_sweep, score  # noqa: E402
 
 SENSORS = ("true", "depth", "rgb")
 CONTROLLERS = ("sac", "hinf")
-PAPER = os.path.join(os.path.dirname(ROOT), "shared", "paper", "results.json")
+PAPER = os.path.join(ROOT, "reports", "paper", "results.json")  # the paper's tables, transcribed
 
 
 def missing_models(cells) -> list[str]:
@@ -65,8 +65,6 @@ def missing_models(cells) -> list[str]:
 
 def paper_tab1(path: str = PAPER) -> dict:
     """(fixation, sensor, controller) -> (mean reward, success rate) of the paper's Tab. 1."""
-    if not os.path.exists(path):
-        return {}
     with open(path) as f:
         rows = json.load(f)["tab1_mean_reward_success"]["rows"]
     return {(float(f), s, c): (r, sr) for f, s, c, r, sr in rows}

@@ -83,6 +83,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
     report = json.loads(rc.stdout.strip().splitlines()[-1])
     assert [c["fixation"] for c in report["cells"]] == [1.0, 0.9, 0.8]
     assert {"mean_reward", "success_rate", "p25", "p50", "p75", "bound", "hinf_T"} <= set(report["cells"][0])
+    assert report["cells"][0]["paper_mean_reward"] == 380.44  # Tab. 1, H-infinity, true z, l0 = 1.0
     for name in ("results.json", "summary.json", "tab1.md", "fig2.png"):
         assert (out / name).stat().st_size > 0
     saved = json.loads((out / "results.json").read_text())
