@@ -5,8 +5,7 @@ cross-validation of epsilon, the stabilized-angle bisection and the graph-vs-env
 """
 from __future__ import annotations
 
-import numpy as np
-
+from cartpole_sim.episode import score
 from cartpole_sim.simulation import Simulation
 
 
@@ -23,11 +22,7 @@ def run_episode(sim: Simulation, controller, estimator, state=None) -> int:
 def evaluate(sim: Simulation, controller, estimator, episodes: int) -> dict:
     """Mean reward (steps survived), success rate (reached max_steps) and the rewards."""
     rewards = [run_episode(sim, controller, estimator) for _ in range(episodes)]
-    r = np.array(rewards, float)
-    return {"episodes": episodes, "mean_reward": float(r.mean()),
-            "success_rate": float(np.mean(r >= sim.rules.max_steps)),
-            "p25": float(np.percentile(r, 25)), "p50": float(np.percentile(r, 50)),
-            "p75": float(np.percentile(r, 75)), "rewards": rewards}
+    return {**score(rewards, sim.rules.max_steps), "rewards": rewards}
 
 
 def shipped_controller(controller: str, sensor: str, fixation_m: float):

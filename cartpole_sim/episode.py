@@ -41,3 +41,16 @@ class EpisodeRules:
         if reason is None and steps >= self.max_steps:
             reason = MAX_STEPS
         return reason
+
+
+def score(rewards, max_steps: int = 500) -> dict:
+    """Mean reward, success rate (reached max_steps), reward percentiles 25/50/75 and the
+    standard error of the mean of a list of episode rewards (steps survived)."""
+    r = np.asarray(rewards, float)
+    if r.size == 0:
+        raise ValueError("no episodes to score")
+    return {"episodes": int(r.size), "mean_reward": float(r.mean()),
+            "success_rate": float(np.mean(r >= max_steps)),
+            "p25": float(np.percentile(r, 25)), "p50": float(np.percentile(r, 50)),
+            "p75": float(np.percentile(r, 75)),
+            "stderr": float(r.std(ddof=1) / np.sqrt(r.size)) if r.size > 1 else 0.0}

@@ -20,9 +20,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from itertools import product
 
-import numpy as np
-
 from .bags.reader import BagReader
+from .episode import score
 from .graph import GraphSpec, run_graph
 
 BACKENDS = ("local", "ray")
@@ -46,18 +45,6 @@ def grid(fixations, sensors, controllers, seeds, episodes: int) -> list[Cell]:
     """The cells of the sweep, in a fixed order (fixation, sensor, controller, seed)."""
     return [Cell(float(f), s, c, int(seed), int(episodes))
             for f, s, c, seed in product(fixations, sensors, controllers, seeds)]
-
-
-def score(rewards, max_steps: int = 500) -> dict:
-    """Mean reward, success rate and percentiles of a list of episode rewards (steps survived)."""
-    r = np.asarray(rewards, float)
-    if r.size == 0:
-        raise ValueError("no episodes to score")
-    return {"episodes": int(r.size), "mean_reward": float(r.mean()),
-            "success_rate": float(np.mean(r >= max_steps)),
-            "p25": float(np.percentile(r, 25)), "p50": float(np.percentile(r, 50)),
-            "p75": float(np.percentile(r, 75)),
-            "stderr": float(r.std(ddof=1) / np.sqrt(r.size)) if r.size > 1 else 0.0}
 
 
 def rewards_from_bag(bag_dir: str) -> list[int]:

@@ -39,7 +39,8 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_sim.sweep import BACKENDS, grid, run_sweep, score  # noqa: E402
+from cartpole_sim.episode import score  # noqa: E402
+from cartpole_sim.sweep import BACKENDS, grid, run_sweep  # noqa: E402
 
 SENSORS = ("true", "depth", "rgb")
 CONTROLLERS = ("sac", "hinf")

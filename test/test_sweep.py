@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from cartpole_sim.sweep import Cell, ResultStore, grid, rewards_from_bag, run_sweep, score
+from cartpole_sim.episode import score
+from cartpole_sim.sweep import Cell, ResultStore, grid, rewards_from_bag, run_sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
