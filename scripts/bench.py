@@ -48,7 +48,7 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from cartpole_control.hinf import HinfController, controller_path  # noqa: E402
+from cartpole_control.rollout import env_episodes, shipped_controller  # noqa: E402
 from cartpole_control.sac import SacController, policy_kwargs, policy_path  # noqa: E402
 from cartpole_perception.estimator import FixationEstimator  # noqa: E402
 from cartpole_sim.graph import GraphSpec, run_graph  # noqa: E402
@@ -76,9 +76,8 @@ def sac_policy(sensor: str, l0: float, tmpdir: str) -> tuple[str, bool]:
 
 
 def make_controller(name: str, sensor: str, l0: float, sac_path: str):
-    if name == "hinf":
-        return HinfController.from_file(controller_path(sensor, l0, "best"))
-    return SacController.load(sac_path)
+    """The shipped H-infinity controller, or the SAC policy at sac_path (shipped or untrained)."""
+    return shipped_controller("hinf", sensor, l0) if name == "hinf" else SacController.load(sac_path)
 
 
 def graph_params(name: str, sac_path: str) -> dict:
@@ -121,7 +120,6 @@ def split_profile(profile: dict, stages: dict, sensor: str, controller: str) -> 
 def inprocess_cell(name, sensor, l0, episodes, seed, sac_path) -> dict:
     """The same loop through the Gymnasium env (ZHistoryEnv: the project's sim and the same
     FixationEstimator), the controller answering the newest z of each observation."""
-    from cartpole_control.rollout import env_episodes
     from cartpole_control.z_history_env import ZHistoryEnv
 
     env = ZHistoryEnv(sensor, l0)
@@ -165,7 +163,7 @@ def stage_floor(l0: float, sac_path: str, n: int) -> dict:
     for modality, image in (("depth", depth), ("rgb", rgb)):
         est = FixationEstimator(modality, l0)
         out[f"cnn_{modality}"] = median_ms(lambda: est.from_image(image), n)
-    hinf = HinfController.from_file(controller_path("true", l0, "best"))
+    hinf = shipped_controller("hinf", "true", l0)
     out["controller_hinf"] = median_ms(lambda: hinf.act(0.01), n)
     sac = SacController.load(sac_path)
     out["controller_sac"] = median_ms(lambda: sac.act(0.01), n)

@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from cartpole_sim.episode import score  # noqa: E402
-from cartpole_sim.sweep import BACKENDS, grid, run_sweep  # noqa: E402
+from cartpole_sim.sweep import BACKENDS, ResultStore, grid, run_sweep  # noqa: E402
 
 SENSORS = ("true", "depth", "rgb")
 CONTROLLERS = ("sac", "hinf")
@@ -252,12 +252,11 @@ def main(argv=None) -> int:
     bags = a.bags or os.path.join(ROOT, "bags", "sweep", os.path.basename(os.path.abspath(a.out)))
     command = " ".join(["python", "scripts/sweep.py"] + (argv if argv is not None else sys.argv[1:]))
     t0 = time.monotonic()
-    if a.fresh and os.path.exists(os.path.join(a.out, "cells.jsonl")):
-        os.remove(os.path.join(a.out, "cells.jsonl"))
+    store = ResultStore(a.out)
+    if a.fresh and os.path.exists(store.path):
+        os.remove(store.path)
     if a.report_only:
-        from cartpole_sim.sweep import ResultStore
-
-        done = ResultStore(a.out).load()
+        done = store.load()
         records = [done[c.key] for c in cells if c.key in done]
     else:
         bar_cells = tqdm(total=len(cells), desc="cells", unit="cell", position=0)
@@ -273,9 +272,8 @@ def main(argv=None) -> int:
             bar_steps.n = finished_steps[0] + running_steps
             bar_steps.refresh()
 
-        from cartpole_sim.sweep import ResultStore
-
-        bar_cells.update(sum(c.key in ResultStore(a.out).load() for c in cells))
+        done = store.load()
+        bar_cells.update(sum(c.key in done for c in cells))
         try:
             records = run_sweep(cells, a.out, backend=a.backend, workers=a.workers, address=a.address,
                                 bag_images=a.bag_images, timeout_s=a.timeout, bag_root=bags,
