@@ -1,7 +1,10 @@
 """The SAC agent's observation (paper Sec. 3.2): the last H fixation estimates, newest last.
 
 One class for the training env and the controller node, so both build the observation the
-same way: zeros before an episode's first frame, cleared at every episode start.
+same way. Cleared at every episode start; the episode's first z then fills the whole history
+(as if the pole had stood still before the first frame). The paper does not say how its
+buffer starts; zeros would put a step of the size of z itself into the newest differences for
+the first steps of every episode, which is what the policy's input layer (z_features.py) reads.
 """
 from __future__ import annotations
 
@@ -15,12 +18,19 @@ class ZHistory:
         if length < 1:
             raise ValueError(f"history length must be >= 1, got {length}")
         self.buf = np.zeros(length, np.float32)
+        self.empty = True
 
     def clear(self) -> None:
         self.buf[:] = 0.0
+        self.empty = True
 
     def push(self, z_m: float) -> np.ndarray:
-        """Append z [m], drop the oldest; returns the observation (a view: copy to keep it)."""
-        self.buf[:-1] = self.buf[1:]
-        self.buf[-1] = z_m
+        """Append z [m], drop the oldest (the first z after a clear fills the history);
+        returns the observation (a view: copy to keep it)."""
+        if self.empty:
+            self.buf[:] = z_m
+            self.empty = False
+        else:
+            self.buf[:-1] = self.buf[1:]
+            self.buf[-1] = z_m
         return self.buf

@@ -56,3 +56,32 @@ class ZHistoryEnv(gym.Env):
 
     def close(self) -> None:
         self.sim.close()
+
+
+class WithState(gym.ObservationWrapper):
+    """The training env for SAC's critics (sac_networks.py): observation {"z": the history,
+    "state": the sim's true (h, h', theta, theta')}. The state is simulation-only knowledge;
+    the actor reads "z" alone."""
+
+    def __init__(self, env: ZHistoryEnv) -> None:
+        super().__init__(env)
+        self.observation_space = spaces.Dict({
+            "z": env.observation_space,
+            "state": spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float32)})
+
+    def observation(self, observation):
+        return {"z": observation, "state": self.unwrapped.sim.state.astype(np.float32)}
+
+
+def random_force_histories(env: ZHistoryEnv, steps: int, seed: int) -> np.ndarray:
+    """steps x H: the observations of `steps` steps of uniform random forces in [-10, 10] N,
+    episodes restarting as they end (the histories z_features.feature_scales is taken on)."""
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    out = np.empty((steps, env.observation_space.shape[0]), np.float32)
+    for t in range(steps):
+        out[t] = obs
+        obs, _, terminated, truncated, _ = env.step(rng.uniform(-1.0, 1.0, 1))
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return out

@@ -49,7 +49,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from cartpole_control.rollout import env_episodes, shipped_controller  # noqa: E402
-from cartpole_control.sac import SacController, policy_kwargs, policy_path  # noqa: E402
+from cartpole_control.sac import SacController, policy_path  # noqa: E402
 from cartpole_perception.estimator import FixationEstimator  # noqa: E402
 from cartpole_sim.graph import GraphSpec, run_graph  # noqa: E402
 from cartpole_sim.simulation import Simulation  # noqa: E402
@@ -64,13 +64,11 @@ def sac_policy(sensor: str, l0: float, tmpdir: str) -> tuple[str, bool]:
         return shipped, True
     path = os.path.join(tmpdir, "untrained_sac.zip")
     if not os.path.exists(path):
-        from stable_baselines3 import SAC
-
-        from cartpole_control.z_history_env import ZHistoryEnv
+        from cartpole_control.sac_networks import make_sac
+        from cartpole_control.z_history_env import WithState, ZHistoryEnv
 
         env = ZHistoryEnv("true", l0)
-        SAC("MlpPolicy", env, buffer_size=1, learning_starts=0, policy_kwargs=policy_kwargs(),
-            device="cpu", seed=0).save(path)
+        make_sac(WithState(env), "true", [1.0] * 4, seed=0, buffer_size=1, learning_starts=0).save(path)
         env.close()
     return path, False
 

@@ -30,7 +30,7 @@ from stable_baselines3 import SAC  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_control.sac import policy_kwargs  # noqa: E402
+from cartpole_control.sac_networks import APPENDIX_F, NET_ARCH  # noqa: E402
 from cartpole_sim.env import CartpoleEnv  # noqa: E402
 
 
@@ -71,8 +71,8 @@ def main(argv=None) -> int:
     os.makedirs(a.out, exist_ok=True)
     env = CartpoleEnv("state", a.fixation)
     env.reset(seed=a.seed)
-    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=a.steps, batch_size=a.batch_size, tau=0.005,
-                gamma=0.99, ent_coef=0.2, learning_starts=1000, policy_kwargs=policy_kwargs(), seed=a.seed, device="cpu")
+    model = SAC("MlpPolicy", env, buffer_size=a.steps, batch_size=a.batch_size, ent_coef=0.2, learning_starts=1000,
+                policy_kwargs={"net_arch": list(NET_ARCH)}, seed=a.seed, device="cpu", **APPENDIX_F)
     log = Log(os.path.join(a.out, "episodes.csv"), a.steps)
     t0 = time.monotonic()
     model.learn(a.steps, callback=log)

@@ -6,6 +6,10 @@ z_history_env.py) runs the project's sim and the shipped perception model for th
 policy trains on what the graph deploys. Appendix F: alpha = 0.2 (0.01 for RGB), tau = 0.005,
 gamma = 0.99, lr = 3e-4, Adam, actor and critics 256-256 ReLU; reward 1 per step survived,
 episodes of at most 500 steps; up to --max-episodes (paper: 10,000) and --steps env steps.
+Two departures, both in cartpole_control/sac_networks.py: the actor reads the z history in a
+standardized backward-difference basis (z_features.py: an invertible linear map, scales taken
+on --scale-steps steps of random forces through the cell's perception), and the critics read
+the sim's true state (asymmetric actor-critic; the deployed actor sees only z).
 
 Early stopping: once the last 20 training episodes average >= 495, the policy is evaluated
 deterministically on 20 episodes; at >= 490 training stops. Runs resume: every
@@ -40,12 +44,11 @@ from stable_baselines3 import SAC  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_control.sac import SacController, policy_kwargs, policy_path  # noqa: E402
+from cartpole_control.sac import SacController, policy_path  # noqa: E402
+from cartpole_control.sac_networks import ALPHA, APPENDIX_F, NET_ARCH, make_sac  # noqa: E402
 from cartpole_control.rollout import evaluate  # noqa: E402
-from cartpole_control.z_history_env import ZHistoryEnv  # noqa: E402
-
-ALPHA = {"true": 0.2, "depth": 0.2, "rgb": 0.01}  # Appendix F
-
+from cartpole_control.z_features import ORDER, feature_scales  # noqa: E402
+from cartpole_control.z_history_env import WithState, ZHistoryEnv, random_force_histories  # noqa: E402
 
 class Progress(BaseCallback):
     """Episode log (CSV), progress bar, checkpoints, early stopping."""
@@ -145,22 +148,36 @@ def plot_curve(csv_path: str, png: str, title: str) -> None:
     plt.close(fig)
 
 
+def variant(a) -> str:
+    """'' for the shipped networks, else what the ablation changes (names its data and policy)."""
+    parts = ([] if a.critic == "state" else ["critic-z"]) + ([] if a.actor_input == "differences" else ["raw"])
+    return "".join("_" + p for p in parts)
+
+
 def train_cell(sensor, l0, a, command) -> dict:
-    cell_dir = os.path.join(a.data_dir, f"{sensor}_l0_{l0:.2f}_seed{a.seed}")
+    cell_dir = os.path.join(a.data_dir, f"{sensor}_l0_{l0:.2f}_seed{a.seed}{variant(a)}")
     os.makedirs(cell_dir, exist_ok=True)
-    env = ZHistoryEnv(sensor, l0)
-    env.reset(seed=a.seed)
+    z_env = ZHistoryEnv(sensor, l0)
+    env = WithState(z_env)
     ckpt = os.path.join(cell_dir, "checkpoint.zip")
     if os.path.exists(ckpt) and not a.fresh:
-        model = SAC.load(ckpt, env=env, device="cpu")
+        try:
+            model = SAC.load(ckpt, env=env, device="cpu")
+        except ValueError as e:  # a checkpoint of the raw-MLP networks this script trained before
+            raise SystemExit(f"{ckpt} does not fit the current networks ({e}); rerun with --fresh") from e
         model.load_replay_buffer(os.path.join(cell_dir, "replay.pkl"))
         print(f"resuming {cell_dir} at {model.num_timesteps} steps", file=sys.stderr)
     else:
-        model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=min(a.steps, 1_000_000),
-                    batch_size=a.batch_size, tau=0.005, gamma=0.99, ent_coef=ALPHA[sensor],
-                    learning_starts=a.learning_starts, policy_kwargs=policy_kwargs(),
-                    seed=a.seed, device="cpu")
-    eval_env = ZHistoryEnv(sensor, l0, estimator=env.estimator)
+        for old in ("checkpoint.zip", "replay.pkl", "progress.json", "episodes.csv"):
+            if os.path.exists(os.path.join(cell_dir, old)):
+                os.remove(os.path.join(cell_dir, old))
+        order = ORDER if a.actor_input == "differences" else 0
+        scales = feature_scales(random_force_histories(z_env, a.scale_steps, a.seed + 20_000), order)
+        env.reset(seed=a.seed)
+        model = make_sac(env, sensor, scales, a.seed, a.batch_size, min(a.steps, 1_000_000), a.learning_starts,
+                         a.critic)
+    scales = model.policy_kwargs["features_extractor_kwargs"]["scales"]
+    eval_env = ZHistoryEnv(sensor, l0, estimator=z_env.estimator)
     eval_env.sim.seed(a.seed + 10_000)
 
     def eval_fn(m):
@@ -172,7 +189,7 @@ def train_cell(sensor, l0, a, command) -> dict:
     if remaining > 0 and len(cb.rewards) < a.max_episodes:
         model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
     final = cb.stopped_early["evaluation"] if cb.stopped_early else eval_fn(model)
-    out = policy_path(sensor, l0)
+    out = os.path.join(a.out_dir, os.path.basename(policy_path(sensor, l0)).replace(".zip", variant(a) + ".zip"))
     os.makedirs(os.path.dirname(out), exist_ok=True)
     model.save(out)
     plot_curve(cb.csv_path, os.path.splitext(out)[0] + ".png", f"SAC {sensor}, l0 = {l0}")
@@ -181,8 +198,14 @@ def train_cell(sensor, l0, a, command) -> dict:
             "paper_budget": {"max_episodes": 10000, "steps_to_converge": "over 500k (Fig. 5)"},
             "env_steps": int(model.num_timesteps), "episodes": len(cb.rewards), "wall_s": cb.wall(),
             "stopped_early": cb.stopped_early, "evaluation": final,
-            "hyperparameters": {"alpha": ALPHA[sensor], "tau": 0.005, "gamma": 0.99, "lr": 3e-4,
-                                "net_arch": [256, 256], "batch_size": a.batch_size, "history": env.observation_space.shape[0]},
+            "hyperparameters": {"alpha": ALPHA[sensor], "tau": APPENDIX_F["tau"], "gamma": APPENDIX_F["gamma"],
+                                "lr": APPENDIX_F["learning_rate"],
+                                "net_arch": list(NET_ARCH), "batch_size": a.batch_size,
+                                "history": z_env.observation_space.shape[0]},
+            "networks": {"actor": f"z history -> z_features.DifferenceFeatures (orders 0-{len(scales) - 1}) -> 256-256 ReLU",
+                         "critics": ("sim state (h, h', theta, theta') -> 256-256 ReLU (training only)"
+                                     if a.critic == "state" else "the actor's input layer on the z history -> 256-256 ReLU"),
+                         "feature_scales_m": scales, "scale_steps": a.scale_steps},
             "machine": f"{platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}",
             "training_log": os.path.relpath(cb.csv_path, ROOT)}
     with open(os.path.splitext(out)[0] + ".json", "w") as f:
@@ -207,12 +230,22 @@ def main(argv=None) -> int:
                     help="SAC minibatch (not in Appendix F; SB3's default 256; each update costs "
                          "about batch x 0.35 MFLOP, so 64 trains ~3x faster on a CPU)")
     ap.add_argument("--checkpoint-every", type=int, default=10_000)
+    ap.add_argument("--scale-steps", type=int, default=4000,
+                    help="steps of random forces whose histories set the actor's feature scales")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
+    ap.add_argument("--critic", choices=("state", "z"), default="state",
+                    help="what the critics read: the sim's state (shipped) or the z history (Appendix F; ablation)")
+    ap.add_argument("--actor-input", choices=("differences", "raw"), default="differences",
+                    help="the actor's input layer: the difference basis (shipped) or the raw history "
+                         "divided by its spread (ablation)")
+    ap.add_argument("--out-dir", default=os.path.dirname(policy_path("true", 1.0)),
+                    help="where the policy, its metadata, log and curve go (default: the shipped ones); "
+                         "an ablation's names end in _critic-z and/or _raw")
     ap.add_argument("--data-dir", default=os.path.join(ROOT, "data", "sac"))
     a = ap.parse_args(argv)
-    if a.steps < 1 or a.max_episodes < 1 or a.checkpoint_every < 1:
-        ap.error("--steps, --max-episodes and --checkpoint-every must be >= 1")
+    if a.steps < 1 or a.max_episodes < 1 or a.checkpoint_every < 1 or a.scale_steps < 2:
+        ap.error("--steps, --max-episodes and --checkpoint-every must be >= 1, --scale-steps >= 2")
     if any(not 0 < f <= 1.0 for f in a.fixations):
         ap.error("fixations must be in (0, 1]")
     torch.set_num_threads(1)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from cartpole_control.rollout import env_episodes
 from cartpole_control.sac import SacController, policy_path
 from cartpole_control.z_history import ZHistory
 from cartpole_control.z_history_env import ZHistoryEnv
@@ -16,14 +17,15 @@ def test_history_shifts_newest_last_and_clears():
         obs = h.push(z)
     assert obs.tolist() == [2.0, 3.0, 4.0]
     h.clear()
-    assert h.push(5.0).tolist() == [0.0, 0.0, 5.0]
+    assert h.push(5.0).tolist() == [5.0, 5.0, 5.0]  # the first z of an episode fills it
+    assert h.push(6.0).tolist() == [5.0, 5.0, 6.0]
 
 
 def test_env_passes_the_checker_and_observes_true_z():
     env = ZHistoryEnv("true", 0.8)
     check_env(env, skip_render_check=True)
     obs, _ = env.reset(seed=3)
-    assert obs.shape == (200,) and np.all(obs[:-1] == 0)
+    assert obs.shape == (200,) and np.all(obs == obs[-1])
     s = env.sim.state
     assert obs[-1] == pytest.approx(s[0] + 0.8 * np.sin(s[2]), abs=1e-6)
     obs2, r, term, trunc, _ = env.step([0.0])
@@ -31,44 +33,40 @@ def test_env_passes_the_checker_and_observes_true_z():
     env.close()
 
 
-def _mean_reward(env, act, episodes, seed):
-    env.sim.seed(seed)
-    out = []
-    for _ in range(episodes):
-        obs, _ = env.reset()
-        total, done = 0.0, False
-        while not done:
-            obs, r, term, trunc, _ = env.step(act(obs))
-            total += r
-            done = term or trunc
-        out.append(total)
-    return float(np.mean(out))
+class RandomForces:
+    """Uniform random forces in [-10, 10] N, as a controller."""
+
+    def __init__(self) -> None:
+        self.rng = np.random.default_rng(0)
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, z_m: float) -> float:
+        return float(self.rng.uniform(-10.0, 10.0))
 
 
-@pytest.mark.slow
-def test_a_tiny_budget_of_sac_beats_a_random_policy_on_the_full_state():
-    """The training settings learn: SAC with the shipped policies' settings (Appendix F, the
-    networks of sac.policy_kwargs, batch 64) for 10,000 steps on the project's sim seen through
-    its full state: the deterministic policy survives far longer than uniform random forces on
-    the same 10 initial states. (On the z history the same budget does not beat random forces:
-    see the README's SAC section.) Slow: about two minutes on 2 cores."""
+def test_a_tiny_budget_of_sac_on_the_z_history_beats_random_forces():
+    """The shipped training (train_sac.py's networks and settings: the actor on the z history
+    only, batch 64) on a 4,000-step budget at l0 = 1.0, true z: the deterministic policy,
+    run as the controller node runs it, survives longer than uniform random forces from the
+    same 10 initial states. About a minute on 2 cores."""
     import torch
-    from stable_baselines3 import SAC
 
-    from cartpole_control.sac import policy_kwargs
-    from cartpole_sim.env import CartpoleEnv
+    from cartpole_control.sac_networks import make_sac
+    from cartpole_control.z_features import feature_scales
+    from cartpole_control.z_history_env import WithState, random_force_histories
 
     torch.set_num_threads(1)
-    env = CartpoleEnv("state", 1.0)
+    z_env = ZHistoryEnv("true", 1.0)
+    scales = feature_scales(random_force_histories(z_env, 2000, seed=1))
+    env = WithState(z_env)
     env.reset(seed=0)
-    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=10000, batch_size=64, tau=0.005,
-                gamma=0.99, ent_coef=0.2, learning_starts=1000, policy_kwargs=policy_kwargs(),
-                seed=0, device="cpu")
-    model.learn(10000)
-    rng = np.random.default_rng(0)
-    random_r = _mean_reward(env, lambda o: rng.uniform(-10, 10, 1), 10, seed=99)
-    trained_r = _mean_reward(env, lambda o: model.predict(o, deterministic=True)[0], 10, seed=99)
-    assert trained_r > 2 * random_r, (trained_r, random_r)
+    model = make_sac(env, "true", scales, seed=0, buffer_size=4000)
+    model.learn(4000)
+    random_r = np.mean(env_episodes(z_env, RandomForces(), 10, seed=99))
+    trained_r = np.mean(env_episodes(z_env, SacController(model), 10, seed=99))
+    assert trained_r > 1.5 * random_r, (trained_r, random_r)
     env.close()
 
 
@@ -81,12 +79,35 @@ def test_controller_rejects_missing_and_incompatible_policies(tmp_path):
         SacController.load(str(bad))
     from stable_baselines3 import SAC
 
+    from cartpole_control.sac_networks import make_sac
+    from cartpole_control.z_history_env import WithState
+
     env = ZHistoryEnv("true", 1.0, history=10)
-    SAC("MlpPolicy", env, buffer_size=10, learning_starts=10, device="cpu").save(tmp_path / "h10.zip")
-    with pytest.raises(ValueError, match=r"\(10,\)"):
+    make_sac(WithState(env), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "h10.zip")
+    with pytest.raises(ValueError, match=r"\(200,\) z history"):
         SacController.load(str(tmp_path / "h10.zip"))
     env.close()
+    from cartpole_sim.env import CartpoleEnv
+
+    state_env = CartpoleEnv("state", 1.0)  # a policy on the full state: (4,), not a z history
+    SAC("MlpPolicy", state_env, buffer_size=10, learning_starts=10, device="cpu").save(tmp_path / "state.zip")
+    with pytest.raises(ValueError, match=r"\(200,\) z history"):
+        SacController.load(str(tmp_path / "state.zip"))
+    state_env.close()
 
 
 def test_policy_path_names_the_cell():
     assert os.path.basename(policy_path("rgb", 0.8)) == "sac_rgb_l0_0.80.zip"
+
+
+def test_sac_node_balances_in_the_graph_at_l0_1_on_true_z(domain_id):
+    """The shipped policy for l0 = 1.0, true z, in the SAC node as a real process in the
+    lockstep graph, from the paper's initial states (U[-0.05, 0.05]^4), initial states it
+    never trained on (seed 7)."""
+    from cartpole_sim.graph import GraphSpec, run_graph
+
+    res = run_graph(GraphSpec(controller="sac", sensor="true", fixation=1.0, episodes=10, seed=7,
+                              domain_id=domain_id), timeout_s=240)
+    assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
+    assert res["success_rate"] >= 0.8, res
+    assert res["mean_reward"] >= 450, res
