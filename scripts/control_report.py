@@ -54,11 +54,11 @@ from cartpole_control.hinf import CONTROLLER_DIR, METHODS, HinfController, contr
 from cartpole_control.rollout import evaluate as rollout_evaluate  # noqa: E402
 from cartpole_sim.simulation import Simulation  # noqa: E402
 from cartpole_control.hinf_synthesis import PAPER_EPSILON  # noqa: E402
+from cartpole_sim.paper import PAPER  # noqa: E402
 from cartpole_control.limits import poles_and_zeros  # noqa: E402
 from cartpole_control.sysid.trajectories import Trajectory, from_bags, total_samples  # noqa: E402
 
 BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix D
-PAPER = os.path.join(ROOT, "reports", "paper", "results.json")  # the paper's tables, transcribed
 TAB2_TRAJECTORIES = 100
 NOISE_SIGMAS_M = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.013)
 IO_METHODS = ("arxhk", "n4sid")  # the input/output methods: the full-state fit never sees z

@@ -40,11 +40,11 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from cartpole_sim.episode import score  # noqa: E402
+from cartpole_sim.paper import paper_tab1  # noqa: E402
 from cartpole_sim.sweep import BACKENDS, ResultStore, grid, run_sweep  # noqa: E402
 
 SENSORS = ("true", "depth", "rgb")
 CONTROLLERS = ("sac", "hinf")
-PAPER = os.path.join(ROOT, "reports", "paper", "results.json")  # the paper's tables, transcribed
 
 
 def missing_models(cells) -> list[str]:
@@ -62,13 +62,6 @@ def missing_models(cells) -> list[str]:
         elif c.controller == "hinf":
             need.add((controller_path(c.sensor, c.fixation), "scripts/synthesize.py"))
     return sorted(f"{p} (made by {how})" for p, how in need if not os.path.exists(p))
-
-
-def paper_tab1(path: str = PAPER) -> dict:
-    """(fixation, sensor, controller) -> (mean reward, success rate) of the paper's Tab. 1."""
-    with open(path) as f:
-        rows = json.load(f)["tab1_mean_reward_success"]["rows"]
-    return {(float(f), s, c): (r, sr) for f, s, c, r, sr in rows}
 
 
 def aggregate(records: list[dict]) -> list[dict]:

@@ -111,3 +111,23 @@ def test_sac_node_balances_in_the_graph_at_l0_1_on_true_z(domain_id):
     assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
     assert res["success_rate"] >= 0.8, res
     assert res["mean_reward"] >= 450, res
+
+
+def test_sac_report_tables_every_shipped_cell_with_the_paper(tmp_path):
+    import subprocess
+    import sys
+
+    from cartpole_sim.graph import ROOT
+
+    p = subprocess.run([sys.executable, "scripts/sac_report.py", "--out", str(tmp_path), "--json"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    import json
+
+    rows = json.loads(p.stdout.strip().splitlines()[-1])
+    shipped = {(r["sensor"], r["fixation"]) for r in rows if r["name"].count("_") == 3}
+    assert shipped == {(s, f) for s in ("true", "depth", "rgb") for f in (1.0, 0.9, 0.8, 0.7)}
+    true1 = next(r for r in rows if r["name"] == "sac_true_l0_1.00")
+    assert true1["paper"] == [500.0, 1.0] and len(true1["blocks"]) == 4
+    assert (tmp_path / "curves.png").stat().st_size > 10_000
+    assert "| true | 1.0 |" in (tmp_path / "sac.md").read_text()

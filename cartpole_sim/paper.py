@@ -1,0 +1,14 @@
+"""The paper's result tables, transcribed into reports/paper/results.json (from ../shared/paper/)."""
+from __future__ import annotations
+
+import json
+import os
+
+PAPER = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "reports", "paper", "results.json")
+
+
+def paper_tab1(path: str = PAPER) -> dict:
+    """(fixation, sensor, controller) -> (mean reward, success rate) of the paper's Tab. 1."""
+    with open(path) as f:
+        rows = json.load(f)["tab1_mean_reward_success"]["rows"]
+    return {(float(f), s, c): (r, sr) for f, s, c, r, sr in rows}
