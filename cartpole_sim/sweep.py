@@ -153,7 +153,8 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
 
     def progress():
         if on_progress:
-            on_progress(sum(read_progress(a[-1]) for a in args))
+            # finished cells are counted by the caller's on_result: only the running ones here
+            on_progress(sum(read_progress(a[-1]) for a in args if a[0].key not in done))
 
     if todo:
         if backend == "local":

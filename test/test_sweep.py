@@ -42,8 +42,15 @@ def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_pat
     """Two graphs with identical topics run at once (each on its own ROS_DOMAIN_ID): each bag
     holds exactly its own episodes and no force from the other graph reached a sim (stale
     forces would count it). The same cells on a local Ray instance give the same rewards."""
-    local = run_sweep(_cells(), str(tmp_path / "local"), backend="local", workers=2)
+    seen = []  # (steps of finished cells, steps the running cells report) at each progress call
+    finished = [0]
+    local = run_sweep(_cells(), str(tmp_path / "local"), backend="local", workers=2,
+                      on_result=lambda r: finished.__setitem__(0, finished[0] + r["steps"]),
+                      on_progress=lambda running: seen.append((finished[0], running)))
     assert [r["key"] for r in local] == [c.key for c in _cells()]
+    total = sum(r["steps"] for r in local)
+    assert seen and all(f + running <= total for f, running in seen), (seen, total)  # nothing counted twice
+    assert seen[-1] == (total, 0)
     assert len({r["domain_id"] for r in local}) == 2
     for r in local:
         assert r["episodes"] == 3 and r["stale_forces"] == 0 and r["lockstep_timeouts"] == 0
