@@ -197,3 +197,29 @@ def test_run_graph_refuses_bad_arguments():
     p = subprocess.run([sys.executable, RUN_GRAPH, "--fixation", "1.2"], capture_output=True,
                        text=True, timeout=60)
     assert p.returncode == 2 and "fixation" in p.stderr
+
+
+@pytest.mark.parametrize("controller", ["hinf", "sac"])
+def test_shipped_controller_node_balances_in_the_graph_at_l0_1_on_true_z(controller, domain_id):
+    """The shipped H-infinity controller and the shipped SAC policy for l0 = 1.0, true z, each
+    in its node as a real process in the lockstep graph, from the paper's initial states
+    (U[-0.05, 0.05]^4; seed 7, which SAC never trained on)."""
+    from cartpole_sim.graph import GraphSpec, run_graph
+
+    res = run_graph(GraphSpec(controller=controller, sensor="true", fixation=1.0, episodes=10, seed=7,
+                              domain_id=domain_id), timeout_s=240)
+    assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
+    assert res["success_rate"] >= 0.8, res
+    assert res["mean_reward"] >= 450, res
+
+
+@pytest.mark.parametrize("node, missing, made_by", [
+    ("cartpole_control.hinf_node", "hinf_n4sid_true_l0_0.55.json", "scripts/synthesize.py"),
+    ("cartpole_control.sac_node", "sac_true_l0_0.55.zip", "scripts/train_sac.py")])
+def test_controller_node_without_its_file_fails_at_start_with_the_command(node, missing, made_by, domain_id):
+    from cartpole_sim.graph import ROOT, graph_env
+
+    p = subprocess.run([sys.executable, "-m", node, "--ros-args", "-p", "fixation:=0.55"],
+                       env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert missing in p.stderr and made_by in p.stderr, p.stderr

@@ -95,27 +95,3 @@ def test_best_method_picks_the_cells_highest_recorded_score(tmp_path):
     assert controller_path("rgb", 0.9, "best", str(tmp_path)).endswith("hinf_n4sid_rgb_l0_0.90.json")  # none
     with pytest.raises(ValueError):
         controller_path("depth", 0.9, "lqr", str(tmp_path))
-
-
-def test_hinf_node_balances_in_the_graph_at_l0_1_on_true_z(domain_id):
-    """The shipped controller for l0 = 1.0, true z, as a real process in the lockstep graph,
-    from the paper's initial states (U[-0.05, 0.05]^4)."""
-    from cartpole_sim.graph import GraphSpec, run_graph
-
-    res = run_graph(GraphSpec(controller="hinf", sensor="true", fixation=1.0, episodes=10, seed=7,
-                              domain_id=domain_id), timeout_s=240)
-    assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
-    assert res["success_rate"] >= 0.8, res
-    assert res["mean_reward"] >= 450, res
-
-
-def test_hinf_node_without_a_controller_file_fails_with_the_command(domain_id):
-    import subprocess
-    import sys
-
-    from cartpole_sim.graph import ROOT, graph_env
-
-    p = subprocess.run([sys.executable, "-m", "cartpole_control.hinf_node", "--ros-args", "-p", "fixation:=0.55"],
-                       env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2
-    assert "hinf_n4sid_true_l0_0.55.json" in p.stderr and "scripts/synthesize.py" in p.stderr, p.stderr

@@ -100,19 +100,6 @@ def test_policy_path_names_the_cell():
     assert os.path.basename(policy_path("rgb", 0.8)) == "sac_rgb_l0_0.80.zip"
 
 
-def test_sac_node_balances_in_the_graph_at_l0_1_on_true_z(domain_id):
-    """The shipped policy for l0 = 1.0, true z, in the SAC node as a real process in the
-    lockstep graph, from the paper's initial states (U[-0.05, 0.05]^4), initial states it
-    never trained on (seed 7)."""
-    from cartpole_sim.graph import GraphSpec, run_graph
-
-    res = run_graph(GraphSpec(controller="sac", sensor="true", fixation=1.0, episodes=10, seed=7,
-                              domain_id=domain_id), timeout_s=240)
-    assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
-    assert res["success_rate"] >= 0.8, res
-    assert res["mean_reward"] >= 450, res
-
-
 def test_sac_report_tables_every_shipped_cell_with_the_paper(tmp_path):
     import subprocess
     import sys
