@@ -34,16 +34,15 @@ def history_length(observation_space) -> int | None:
 
 class SacController:
     def __init__(self, model, force_limit_n: float = 10.0) -> None:
-        import torch
+        import torch  # here, not at module level: the sweep driver imports policy_path only
+        from gymnasium import spaces
 
         h, act = history_length(model.observation_space), model.action_space.shape
         if h is None or act != (1,):
             raise ValueError(f"policy observes {model.observation_space} and acts {act}; "
                              "expected a (H,) z history and one action")
         self.model, self.torch = model, torch
-        from gymnasium import spaces
-
-        self.dict_obs = isinstance(model.observation_space, spaces.Dict)
+        self.dict_obs = isinstance(model.observation_space, spaces.Dict)  # the training env's {"z", "state"}
         self.history = ZHistory(h)
         self.limit = float(force_limit_n)
 

@@ -50,6 +50,7 @@ from cartpole_control.rollout import evaluate  # noqa: E402
 from cartpole_control.z_features import ORDER, feature_scales  # noqa: E402
 from cartpole_control.z_history_env import WithState, ZHistoryEnv, random_force_histories  # noqa: E402
 
+
 class Progress(BaseCallback):
     """Episode log (CSV), progress bar, checkpoints, early stopping."""
 
