@@ -23,6 +23,8 @@ from stable_baselines3.sac.policies import MultiInputPolicy
 from .z_features import DifferenceFeatures
 
 NET_ARCH = [256, 256]  # actor and critics, ReLU (Appendix F)
+APPENDIX_F = {"learning_rate": 3e-4, "tau": 0.005, "gamma": 0.99}  # Adam is SB3's default
+ALPHA = {"true": 0.2, "depth": 0.2, "rgb": 0.01}  # entropy temperature per sensor (Appendix F)
 
 
 class StateFeatures(BaseFeaturesExtractor):
@@ -52,9 +54,6 @@ def policy_kwargs(scales: list[float]) -> dict:
             "features_extractor_kwargs": {"scales": [float(s) for s in scales], "order": len(scales) - 1}}
 
 
-APPENDIX_F = {"learning_rate": 3e-4, "tau": 0.005, "gamma": 0.99}  # Adam is SB3's default
-ALPHA = {"true": 0.2, "depth": 0.2, "rgb": 0.01}  # entropy temperature per sensor (Appendix F)
-
 
 def make_sac(env: gym.Env, sensor: str, scales: list[float], seed: int, batch_size: int = 64,
              buffer_size: int = 1_000_000, learning_starts: int = 1000, critic: str = "state"):
@@ -65,6 +64,7 @@ def make_sac(env: gym.Env, sensor: str, scales: list[float], seed: int, batch_si
 
     if critic not in ("state", "z"):
         raise ValueError(f"critic must be 'state' or 'z', got {critic!r}")
-    return SAC(AsymmetricSacPolicy if critic == "state" else MultiInputPolicy, env, buffer_size=buffer_size, batch_size=batch_size,
-               ent_coef=ALPHA[sensor], learning_starts=learning_starts, policy_kwargs=policy_kwargs(scales),
-               seed=seed, device="cpu", **APPENDIX_F)
+    policy = AsymmetricSacPolicy if critic == "state" else MultiInputPolicy
+    return SAC(policy, env, buffer_size=buffer_size, batch_size=batch_size, ent_coef=ALPHA[sensor],
+               learning_starts=learning_starts, policy_kwargs=policy_kwargs(scales), seed=seed, device="cpu",
+               **APPENDIX_F)

@@ -48,7 +48,7 @@ def block_means(steps: np.ndarray, rewards: np.ndarray, upto: int) -> list[float
     return out
 
 
-def row_of(meta_path: str) -> dict:
+def row_of(meta_path: str, paper: dict) -> dict:
     m = json.load(open(meta_path))
     steps, rewards = episodes(os.path.splitext(meta_path)[0] + "_episodes.csv")
     ev = m["evaluation"]
@@ -56,7 +56,8 @@ def row_of(meta_path: str) -> dict:
             "env_steps": m["env_steps"], "episodes": m["episodes"], "wall_s": round(m["wall_s"], 1),
             "budget": m["budget"]["env_steps"], "stopped_early_at": (m["stopped_early"] or {}).get("at_steps"),
             "mean_reward": ev["mean_reward"], "success_rate": ev["success_rate"],
-            "networks": m.get("networks"), "command": m["command"], "paper": paper_tab1().get((float(m["fixation"]), m["sensor"], "sac")),
+            "networks": m.get("networks"), "command": m["command"],
+            "paper": paper.get((float(m["fixation"]), m["sensor"], "sac")),
             "blocks": block_means(steps, rewards, min(m["env_steps"], 20_000)), "_curve": (steps, rewards)}
 
 
@@ -88,11 +89,12 @@ def main(argv=None) -> int:
     ap.add_argument("--ablation-dir", default=os.path.join(ROOT, "reports", "sac_ablation"))
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    shipped = [row_of(p) for p in sorted(glob.glob(os.path.join(POLICY_DIR, "sac_*.json")))]
+    paper = paper_tab1()
+    shipped = [row_of(p, paper) for p in sorted(glob.glob(os.path.join(POLICY_DIR, "sac_*.json")))]
     if not shipped:
         print(f"no SAC policy metadata in {POLICY_DIR}: train with scripts/train_sac.py", file=sys.stderr)
         return 2
-    ablation = [row_of(p) for p in sorted(glob.glob(os.path.join(a.ablation_dir, "sac_*.json")))]
+    ablation = [row_of(p, paper) for p in sorted(glob.glob(os.path.join(a.ablation_dir, "sac_*.json")))]
     os.makedirs(a.out, exist_ok=True)
     order = {"true": 0, "depth": 1, "rgb": 2}
     shipped.sort(key=lambda r: (order[r["sensor"]], -r["fixation"]))

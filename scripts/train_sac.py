@@ -203,9 +203,11 @@ def train_cell(sensor, l0, a, command) -> dict:
                                 "lr": APPENDIX_F["learning_rate"],
                                 "net_arch": list(NET_ARCH), "batch_size": a.batch_size,
                                 "history": z_env.observation_space.shape[0]},
-            "networks": {"actor": f"z history -> z_features.DifferenceFeatures (orders 0-{len(scales) - 1}) -> 256-256 ReLU",
+            "networks": {"actor": f"z history -> z_features.DifferenceFeatures (orders 0-{len(scales) - 1})"
+                                  " -> 256-256 ReLU",
                          "critics": ("sim state (h, h', theta, theta') -> 256-256 ReLU (training only)"
-                                     if a.critic == "state" else "the actor's input layer on the z history -> 256-256 ReLU"),
+                                     if a.critic == "state" else
+                                     "the actor's input layer on the z history -> 256-256 ReLU"),
                          "feature_scales_m": scales, "scale_steps": a.scale_steps},
             "machine": f"{platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}",
             "training_log": os.path.relpath(cb.csv_path, ROOT)}
