@@ -21,8 +21,7 @@ class ZHistory:
         self.empty = True
 
     def clear(self) -> None:
-        self.buf[:] = 0.0
-        self.empty = True
+        self.empty = True  # the next push fills the whole history
 
     def push(self, z_m: float) -> np.ndarray:
         """Append z [m], drop the oldest (the first z after a clear fills the history);
