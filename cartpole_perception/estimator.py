@@ -13,7 +13,7 @@ import torch
 
 from cartpole_sim.camera import CameraConfig
 
-from .cnn import MODALITIES, FixationCNN, preprocess
+from .cnn import MODALITIES, CnnSpec, FixationCNN, preprocess
 
 SENSORS = ("true",) + tuple(MODALITIES)
 MODEL_DIR = os.path.join(os.path.dirname(__file__), "models")
@@ -24,8 +24,7 @@ def model_path(sensor: str, fixation_m: float) -> str:
 
 
 def train_command(sensor: str, fixation_m: float) -> str:
-    return (f"python scripts/train_perception.py --fixations {fixation_m:g} --modalities {sensor} "
-            f"--images 10000 --epochs 12")
+    return f"python scripts/train_perception.py --fixations {fixation_m:g} --modalities {sensor}"
 
 
 def load_model(sensor: str, fixation_m: float, path: str | None = None) -> FixationCNN:
@@ -40,7 +39,11 @@ def load_model(sensor: str, fixation_m: float, path: str | None = None) -> Fixat
         raise ValueError(f"{path} is a {ckpt.get('modality')!r} model, not {sensor!r}")
     if abs(float(ckpt.get("fixation_m", -1)) - fixation_m) > 1e-6:
         raise ValueError(f"{path} was trained at l0={ckpt.get('fixation_m')}, not {fixation_m:g}")
-    net = FixationCNN(sensor)
+    if "arch" not in ckpt:
+        raise ValueError(f"{path} holds a CNN of the old architecture (four padded convolutions and an "
+                         f"average pool), which this version cannot run. Retrain it with: "
+                         f"{train_command(sensor, fixation_m)}")
+    net = FixationCNN(sensor, CnnSpec.from_dict(ckpt["arch"]))
     net.load_state_dict(ckpt["state_dict"])
     net.eval()
     return net
@@ -78,7 +81,8 @@ class FixationEstimator:
         image = self.check(image)
         t0 = time.perf_counter()
         with torch.inference_mode():
-            x = preprocess(image[None], self.sensor, self.camera).contiguous(memory_format=torch.channels_last)
+            x = preprocess(image[None], self.sensor, self.net.spec, self.camera)
+            x = x.contiguous(memory_format=torch.channels_last)
             z = float(self.net(x)[0])
         self.infer_s_total += time.perf_counter() - t0
         self.inferences += 1

@@ -1,32 +1,40 @@
 #!/usr/bin/env python3
-"""Generate perception datasets and train the Appendix G CNN, for one cell or many.
+"""Generate perception datasets and train the fixation CNN, for one cell or many.
 
 A cell is a fixation l0 and a modality (depth | rgb). For each cell the dataset goes to
-DATA_DIR/<modality>_l0_<l0>/ (resumable) and the model to
+DATA_DIR/<modality>_l0_<l0>/ (rendered once, resumable) and the model to
 cartpole_perception/models/<modality>_l0_<l0>.pt with .json metadata (command, seed, dataset
-size, epochs, test RMSE normalized and in mm, training time, machine) and a .png learning curve.
+size, epochs, wall time, machine, test RMSE normalized and in mm, learning curve) and a .png
+learning curve. Training checkpoints every epoch beside the model (<cell>.ckpt, not shipped);
+rerunning the same command resumes a stopped or killed run from its last finished epoch
+(--fresh starts over). The defaults are the recipe of the shipped models (README, Perception).
 The last stdout line is a JSON list of the cells' metrics.
 
 Examples:
-  python scripts/train_perception.py --fixations 1.0 --modalities depth --images 2000 --epochs 10
-  python scripts/train_perception.py --fixations 1.0 0.9 0.8 0.7 --modalities depth rgb --images 40000
+  python scripts/train_perception.py --fixations 1.0 --modalities depth
+  python scripts/train_perception.py --fixations 1.0 0.9 0.8 0.7 --modalities depth rgb
+  python scripts/train_perception.py --fixations 1.0 --arch paper_code --device cuda
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import platform
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+import torch  # noqa: E402
+
+from cartpole_perception.cnn import SPECS  # noqa: E402
 from cartpole_perception.dataset import generate  # noqa: E402
 from cartpole_perception.estimator import model_path  # noqa: E402
-from cartpole_perception.train import TrainConfig, train  # noqa: E402
-
+from cartpole_perception.train import SCHEDULES, TrainConfig, train  # noqa: E402
 
 PAPER_BUDGET = {"images": 40000, "max_epochs": 1000}  # Sec. 3.2 and Appendix G
+DEFAULTS = TrainConfig()
 
 
 def main(argv=None) -> int:
@@ -34,11 +42,18 @@ def main(argv=None) -> int:
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
     ap.add_argument("--modalities", nargs="+", choices=("depth", "rgb"), default=["depth"])
     ap.add_argument("--images", type=int, default=40000, help="dataset size per cell (paper: 40,000)")
-    ap.add_argument("--epochs", type=int, default=100, help="at most (paper: up to 1,000, early stopping)")
-    ap.add_argument("--batch-size", type=int, default=64)
-    ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--patience", type=int, default=10)
+    ap.add_argument("--epochs", type=int, default=DEFAULTS.epochs, help="the schedule's length")
+    ap.add_argument("--batch-size", type=int, default=DEFAULTS.batch_size)
+    ap.add_argument("--lr", type=float, default=DEFAULTS.lr, help="peak learning rate")
+    ap.add_argument("--schedule", choices=SCHEDULES, default=DEFAULTS.schedule)
+    ap.add_argument("--arch", choices=tuple(SPECS), default=DEFAULTS.arch,
+                    help="roi: four convolutions on the pole's 94 x 32 region (default); "
+                         "paper_code: the paper's code's five convolutions on the whole image")
+    ap.add_argument("--patience", type=int, default=DEFAULTS.patience, help="0: no early stopping")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's, all cores)")
+    ap.add_argument("--fresh", action="store_true", help="ignore a checkpoint and train from scratch")
     ap.add_argument("--data-dir", default=os.path.join(ROOT, "data", "perception"))
     ap.add_argument("--model-dir", default=None, help="default: cartpole_perception/models")
     a = ap.parse_args(argv)
@@ -46,7 +61,18 @@ def main(argv=None) -> int:
         ap.error("fixations must be in (0, 1]")
     if a.images < 10:
         ap.error("--images must be >= 10")
-    cfg = TrainConfig(epochs=a.epochs, batch_size=a.batch_size, lr=a.lr, patience=a.patience, seed=a.seed)
+    if a.device.startswith("cuda") and not torch.cuda.is_available():
+        ap.error(f"--device {a.device}: torch {torch.__version__} sees no CUDA device here")
+    if a.threads is not None:
+        if a.threads < 1:
+            ap.error("--threads must be >= 1")
+        torch.set_num_threads(a.threads)
+    try:
+        cfg = TrainConfig(epochs=a.epochs, batch_size=a.batch_size, lr=a.lr, schedule=a.schedule,
+                          patience=a.patience, seed=a.seed, arch=a.arch)
+    except ValueError as e:
+        ap.error(str(e))
+    command = " ".join(["python", "scripts/train_perception.py"] + (sys.argv[1:] if argv is None else list(argv)))
     results = []
     for l0 in a.fixations:
         for modality in a.modalities:
@@ -55,22 +81,21 @@ def main(argv=None) -> int:
             out = model_path(modality, l0)
             if a.model_dir:
                 out = os.path.join(a.model_dir, os.path.basename(out))
-            meta = train(data, out, cfg)
+            meta = train(data, out, cfg, device=a.device, fresh=a.fresh)
             meta_path = os.path.splitext(out)[0] + ".json"
             with open(meta_path) as f:
                 full = json.load(f)
-            full["command"] = " ".join([os.path.basename(sys.executable), "scripts/train_perception.py"] + sys.argv[1:])
-            full["seed"] = a.seed
-            full["paper_budget"] = PAPER_BUDGET
-            full["reduced_budget"] = a.images < PAPER_BUDGET["images"] or a.epochs < PAPER_BUDGET["max_epochs"]
+            full.update({"command": command, "seed": a.seed, "paper_budget": PAPER_BUDGET,
+                         "device_name": torch.cuda.get_device_name(a.device) if a.device.startswith("cuda")
+                         else platform.processor() or platform.machine()})
             with open(meta_path, "w") as f:
                 json.dump(full, f, indent=1)
-            print(f"{modality} l0={l0}: test nRMSE {meta['test_nrmse_percent']:.3f}% "
-                  f"({meta['test_rmse_mm']:.2f} mm), {meta['epochs_run']} epochs, {meta['train_time_s']:.0f} s",
-                  file=sys.stderr)
+            print(f"{modality} l0={l0}: test RMSE {meta['test_rmse_mm']:.3f} mm "
+                  f"(nRMSE {meta['test_nrmse_percent']:.4f}%), {meta['epochs_run']} epochs, "
+                  f"{meta['train_time_s']:.0f} s", file=sys.stderr)
             results.append({"fixation": l0, "modality": modality, "nrmse_percent": meta["test_nrmse_percent"],
                             "rmse_mm": meta["test_rmse_mm"], "epochs": meta["epochs_run"],
-                            "images": meta["dataset_size"]})
+                            "images": meta["dataset_size"], "train_time_s": meta["train_time_s"]})
     print(json.dumps(results))
     return 0
 
