@@ -118,6 +118,7 @@ class SimNode(Node):
         self.finishing = False  # episodes done; waiting for the recorders to hold everything
         self.finish_wall = 0.0
         self.held_frame = False  # a frame held back for a lagging recorder
+        self.recorder_stalled = False  # a recorder fell silent: frames go on without waiting for it
         self.held_since = 0.0
         self.tau_ns = int(round(params.control_period_s * 1e9))
 
@@ -152,7 +153,7 @@ class SimNode(Node):
         self.next_deadline = 0.0  # realtime: wall time of the next step
         self.episode_wall = 0.0  # wall time of the current episode's first frame
         self.stepping_wall_s = 0.0  # wall time spent in episodes (not waiting for resets)
-        self.stats = {"stale_forces": 0, "lockstep_timeouts": 0, "late_commands": 0,
+        self.stats = {"stale_forces": 0, "future_forces": 0, "lockstep_timeouts": 0, "late_commands": 0,
                       "missed_periods": 0, "unacked_starts": 0, "frames_held_for_recorder": 0,
                       "recorder_stalls": 0}
         self.done = False
@@ -226,6 +227,9 @@ class SimNode(Node):
         event = proto.parse_episode_event(msg)
         if event is not None and event["kind"] == proto.PROGRESS:
             self.recorded[event.get("node", "")] = json.loads(event.get("counts", "{}"))
+            if self.recorder_stalled and self.recorders_caught_up():
+                self.recorder_stalled = False
+                self.get_logger().info("recorder caught up; holding frames for it again")
             if self.held_frame and self.recorders_caught_up():
                 self.held_frame = False
                 self.publish_frame()
@@ -293,7 +297,8 @@ class SimNode(Node):
         self.now_ns += self.tau_ns
         if reason is not None:
             self.end_episode(reason)
-        elif self.mode == "lockstep" and self.recorders and not self.recorders_caught_up():
+        elif (self.mode == "lockstep" and self.recorders and not self.recorder_stalled
+              and not self.recorders_caught_up()):
             self.held_frame, self.held_since = True, time.monotonic()  # on_ack releases it
             self.stats["frames_held_for_recorder"] += 1
         else:
@@ -301,22 +306,21 @@ class SimNode(Node):
 
     # ---- inputs ----------------------------------------------------------------------------
     def on_force(self, msg: WrenchStamped) -> None:
+        """Accept a force only for the frame it answers: in lockstep the frame awaiting its
+        force, in realtime the current frame, once. Any other stamp is counted by kind, past
+        (`stale_forces`) or future (`future_forces`), and changes nothing the sim accepts next."""
         stamp = proto.stamp_ns(msg.header.stamp)
         if self.done or self.finishing:
             return
+        expected = self.awaiting_ns if self.mode == "lockstep" else self.now_ns
+        if stamp != expected or (self.mode == "realtime" and stamp == self.answered_ns):
+            self.stats["future_forces" if stamp > self.now_ns else "stale_forces"] += 1
+            return
+        self.latencies_s.append(time.monotonic() - self.frame_wall)
         if self.mode == "lockstep":
-            if stamp != self.awaiting_ns:
-                self.stats["stale_forces"] += 1
-                return
             self.awaiting_ns = None
-            self.latencies_s.append(time.monotonic() - self.frame_wall)
             self.advance(msg.wrench.force.x)
         else:
-            if stamp < self.episode_start_ns or stamp <= self.answered_ns:
-                self.stats["stale_forces"] += 1
-                return
-            if stamp == self.now_ns:
-                self.latencies_s.append(time.monotonic() - self.frame_wall)
             self.answered_ns = stamp
             # Checked (and counted) once on arrival; the held value is valid from then on.
             self.held_force, _ = self.sim.apply(msg.wrench.force.x)
@@ -390,9 +394,11 @@ class SimNode(Node):
         if self.held_frame and now - self.held_since > self.ack_timeout_s:
             self.stats["recorder_stalls"] += 1
             self.get_logger().warning(
-                f"recorder silent for {self.ack_timeout_s} s (frame {self.now_ns} ns, recorded "
-                f"{self.recorded_ns}); going on without it")
-            self.held_frame = False
+                f"recorder silent for {self.ack_timeout_s} s (frame {self.now_ns} ns; joint states "
+                f"recorded {self.recorded_counts(proto.JOINT_STATES_TOPIC)} of "
+                f"{self.published.get(proto.JOINT_STATES_TOPIC, 0)}); going on without waiting for it "
+                f"until it catches up")
+            self.held_frame, self.recorder_stalled = False, True
             self.publish_frame()
         if (self.mode == "lockstep" and self.awaiting_ns is not None
                 and now - self.frame_wall > self.lockstep_timeout_s):

@@ -1,6 +1,9 @@
 """A test-only controller process that misbehaves on purpose, then balances.
 
-Episode 1 only: before answering its first frame it sends a force with a stale stamp; its
+Episode 1 only: before answering its first frame it sends a force stamped 123 ns (after
+frame 0, matching no frame) and one stamped far in the future (2e9 s: it must not block the
+forces that follow); before answering frame 3 it sends a force stamped with frame 2's stamp
+(stale); its
 answers to frames 1..6 are NaN, +inf, -inf, 1e9 (all to be rejected), 50 and -50 N (to be
 clamped); frame 8 gets no answer at all (the sim's lockstep timeout must step on). All other
 frames get the oracle LQR's answer.
@@ -45,8 +48,17 @@ class FaultyNode(ControllerNode):
     def on_joint_states(self, msg):
         c = self.controller
         if c.episode == 1 and c.frame == 0:
+            odd = WrenchStamped()
+            proto.to_stamp(odd.header.stamp, 123)  # no frame ever has this stamp
+            odd.wrench.force.x = 10.0
+            self.pub.publish(odd)
+            future = WrenchStamped()
+            future.header.stamp.sec = 2_000_000_000  # no frame will have this stamp for 63 years
+            future.wrench.force.x = -10.0
+            self.pub.publish(future)
+        if c.episode == 1 and c.frame == 2:
             stale = WrenchStamped()
-            proto.to_stamp(stale.header.stamp, 123)  # no frame ever has this stamp
+            proto.to_stamp(stale.header.stamp, proto.stamp_ns(msg.header.stamp) - 20_000_000)
             stale.wrench.force.x = 10.0
             self.pub.publish(stale)
         if c.episode == 1 and c.frame + 1 == SILENT_FRAME:

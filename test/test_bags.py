@@ -208,3 +208,31 @@ def test_bag_info_json(tmp_path, domain_id):
     missing = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "bag_info.py"), str(tmp_path / "nope")],
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
+
+
+def test_a_stalled_recorder_never_stops_the_sim_and_records_again_after(tmp_path, domain_id):
+    """SIGSTOP the recorder for 8 s (a full disk, a swapped-out process) mid-run: the sim holds
+    a frame for it at most ack_timeout_s (2 s), counts a stall, goes on without waiting for it,
+    and the run ends with every episode; once resumed, the recorder records the rest of the run
+    (the last episode's end event is in the bag)."""
+    bag = str(tmp_path / "stalled")
+    progress = tmp_path / "progress.json"
+    times = {}
+
+    def stall(pids):  # stop the recorder once episode 1 is over, resume it 8 s later
+        now = time.monotonic()
+        if "stopped" not in times and progress.exists():
+            os.kill(pids["recorder"], signal.SIGSTOP)
+            times["stopped"] = now
+        elif "stopped" in times and "resumed" not in times and now - times["stopped"] > 8.0:
+            os.kill(pids["recorder"], signal.SIGCONT)
+            times["resumed"] = now
+
+    r = run_graph(GraphSpec(controller="lqr", episodes=16, domain_id=domain_id, bag=bag,
+                            sim_params={"progress_path": str(progress)}),
+                  timeout_s=180, monitor=stall)
+    assert "resumed" in times, "the run ended before the recorder was resumed; lengthen it"
+    assert [x["steps"] for x in r["results"]] == [500] * 16
+    assert r["recorder_stalls"] >= 1, {k: v for k, v in r.items() if k not in ("results", "latency_ms")}
+    events = BagReader(bag).episode_events()
+    assert 16 in events and events[16].get("steps") == 500, events.get(16)

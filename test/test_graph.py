@@ -69,16 +69,22 @@ def test_realtime_mode_holds_50_hz(domain_id):
     assert r["controller_stats"]["reset_races"] == 0
 
 
-def test_bad_forces_are_rejected_or_clamped_and_counted(domain_id, monkeypatch):
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_bad_forces_are_rejected_or_clamped_and_counted(domain_id, monkeypatch, mode):
     faulty = os.path.join(ROOT, "test", "faulty_controller.py")
     monkeypatch.setitem(graph.CONTROLLERS, "faulty", (faulty, "joint_states"))
-    r = run_graph(GraphSpec(controller="faulty", episodes=2, domain_id=domain_id,
+    r = run_graph(GraphSpec(controller="faulty", episodes=2, domain_id=domain_id, mode=mode,
                             sim_params={"lockstep_timeout_s": 0.5}), timeout_s=120)
     assert r["episodes"] == 2  # the sim kept running
     assert r["forces_rejected"] == 4  # NaN, +inf, -inf, 1e9
     assert r["forces_clamped"] == 2  # +-50 N
-    assert r["stale_forces"] == 1  # a stamp that matches no frame
-    assert r["lockstep_timeouts"] == 1  # the unanswered frame: stepped on with 0 N
+    assert r["future_forces"] == 2  # 123 ns and 2e9 s: counted, and they block nothing after them
+    assert r["mean_reward"] == 500.0  # the LQR's later answers were all accepted
+    if mode == "lockstep":
+        assert r["stale_forces"] == 1  # frame 2's stamp again, at frame 3
+        assert r["lockstep_timeouts"] == 1  # the unanswered frame: stepped on with 0 N
+    else:  # late answers to an earlier frame are stale too: a few on a loaded machine
+        assert 1 <= r["stale_forces"] < 0.05 * r["steps"]
 
 
 def start_node(module, params, domain_id):
