@@ -37,6 +37,33 @@ class GraphError(RuntimeError):
     """A node failed or the graph did not finish in time."""
 
 
+class Interrupt(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived (see ``raise_on_signals``)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class GraphInterrupted(KeyboardInterrupt):
+    """run_graph was stopped by a signal; every node was stopped first. ``result`` is the sim's
+    summary of the episodes it finished (None if it wrote none), with ``interrupted: true``."""
+
+    def __init__(self, signum: int, result: dict | None) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum, self.result = signum, result
+
+
+def raise_on_signals() -> None:
+    """Make SIGINT and SIGTERM raise ``Interrupt`` in the main thread (for scripts), whatever
+    disposition the process inherited (a background job of a shell ignores SIGINT)."""
+    def handler(signum, frame):
+        raise Interrupt(signum)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+
+
 @dataclass
 class GraphSpec:
     controller: str = "lqr"
@@ -195,6 +222,7 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
         procs: dict[str, subprocess.Popen] = {}
         setup = _child_setup(spec.rt_priority if spec.mode == "realtime" else 0)
         t0 = time.monotonic()
+        interrupted = None
         try:
             for name, argv in cmds.items():
                 procs[name] = subprocess.Popen(argv, env=env, cwd=ROOT, stdin=subprocess.DEVNULL,
@@ -214,19 +242,25 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
                 if monitor is not None:
                     monitor({name: p.pid for name, p in procs.items()})
                 time.sleep(0.05)
+        except KeyboardInterrupt as e:  # SIGINT, or an Interrupt from raise_on_signals
+            interrupted = getattr(e, "signum", signal.SIGINT)
         finally:
             # The recorder first: it drains what the live nodes have published, then closes.
             if "recorder" in procs:
                 stop({"recorder": procs["recorder"]})
-            stop(procs)
+            stop(procs)  # the sim writes its summary of the finished episodes on SIGTERM
         summary_path = os.path.join(workdir, "summary.json")
-        if not os.path.exists(summary_path):
-            raise GraphError("the sim exited without writing its summary")
-        with open(summary_path) as f:
-            summary = json.load(f)
+        summary = None
+        if os.path.exists(summary_path):
+            with open(summary_path) as f:
+                summary = json.load(f)
         stats_path = os.path.join(workdir, "controller_stats.json")
-        if os.path.exists(stats_path):
+        if summary is not None and os.path.exists(stats_path):
             with open(stats_path) as f:
                 summary["controller_stats"] = json.load(f)
+        if interrupted is not None:
+            raise GraphInterrupted(interrupted, summary and {**summary, "interrupted": True})
+        if summary is None:
+            raise GraphError("the sim exited without writing its summary")
         summary["launch_wall_s"] = time.monotonic() - t0
         return summary

@@ -5,6 +5,8 @@ Starts the sim node, the perception node (when the controller reads /cartpole/fi
 a controller node, each its own OS process on its own ROS_DOMAIN_ID with discovery kept on
 this host; waits for the episodes; stops every process. The last stdout line is one JSON
 object: episodes, mean_reward, success_rate, steps, steps_per_s, wall_s and the sim's counters.
+Interrupted (SIGINT, SIGTERM), it stops every node and still prints that line for the episodes
+finished, with "interrupted": true, then exits 130 (SIGINT) or 143 (SIGTERM).
 
 Examples:
   python scripts/run_graph.py --controller lqr --episodes 5
@@ -21,7 +23,8 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from cartpole_sim.graph import CONTROLLERS, GraphError, GraphSpec, run_graph  # noqa: E402
+from cartpole_sim.graph import (CONTROLLERS, GraphError, GraphInterrupted, GraphSpec,  # noqa: E402
+                                raise_on_signals, run_graph)
 from cartpole_sim.model import POLE_MODELS  # noqa: E402
 
 SENSORS = ("true", "depth", "rgb")
@@ -74,20 +77,31 @@ def main(argv=None) -> int:
                      controller_params={"method": a.hinf_method} if a.hinf_method else {})
     if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
         ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")
+    raise_on_signals()
     try:
         result = run_graph(spec, timeout_s=a.timeout, log=None if a.quiet else sys.stderr)
     except GraphError as e:
         print(f"run_graph: {e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("run_graph: interrupted; all nodes stopped", file=sys.stderr)
-        return 130
+    except GraphInterrupted as e:
+        done = e.result["episodes"] if e.result else 0
+        print(f"run_graph: interrupted ({e}); all nodes stopped; {done} episodes finished", file=sys.stderr)
+        if e.result:
+            print(json.dumps(summary_line(e.result)))
+        return 128 + e.signum
+    print(json.dumps(summary_line(result)))
+    return 0
+
+
+def summary_line(result: dict) -> dict:
+    """The sim's summary as the last stdout line gives it: per-episode results left out, the
+    controller's counters flattened."""
+    result = dict(result)
     result.pop("results", None)
     stats = result.pop("controller_stats", {})
     result["controller_resets"] = stats.get("resets")
     result["reset_races"] = stats.get("reset_races")
-    print(json.dumps(result))
-    return 0
+    return result
 
 
 if __name__ == "__main__":

@@ -174,16 +174,22 @@ def test_run_graph_stops_everything_when_a_node_dies(domain_id):
     assert not any(alive(k) for k in kids)
 
 
-def test_run_graph_ctrl_c_stops_everything(domain_id):
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_run_graph_interrupted_stops_everything_and_keeps_its_result(domain_id, sig, code):
+    """Ctrl-C or SIGTERM: every node stops, and the last stdout line still gives the episodes
+    finished before the signal, marked interrupted."""
     p, kids = start_long_run(domain_id)
-    time.sleep(4)
-    p.send_signal(signal.SIGINT)
+    time.sleep(6)
+    p.send_signal(sig)
     try:
         out, err = p.communicate(timeout=60)  # nodes get 20 s of grace after SIGTERM
     except subprocess.TimeoutExpired:
         p.kill()  # never leave a graph running into the next tests
         raise
-    assert p.returncode == 130 and "interrupted" in err
+    assert p.returncode == code and "interrupted" in err, err[-2000:]
+    result = json.loads(out.strip().splitlines()[-1])
+    assert result["interrupted"] is True and result["episodes"] >= 1 and result["mean_reward"] == 500.0
+    assert result["steps"] >= 500 * result["episodes"]
     time.sleep(0.5)
     assert not any(alive(k) for k in kids)
 
