@@ -158,7 +158,8 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
         # (the controller and, with a bag, the recorder), so no fixation is published unheard
         cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(
             {"sensor": spec.sensor, "fixation": float(spec.fixation),
-             "fixation_readers": 1 + bool(spec.bag)})
+             "fixation_readers": 1 + bool(spec.bag),
+             "stats_path": os.path.join(workdir, "perception_stats.json")})
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
     if spec.controller == "lqr":
         ctrl["pole_model"] = spec.pole_model
@@ -210,7 +211,8 @@ def stop(procs: dict[str, subprocess.Popen], grace_s: float = 20.0) -> None:
 def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor=None) -> dict:
     """Run the graph to the end of spec.episodes; return the sim's summary.
 
-    The summary gains ``controller_stats`` (resets, answers, races) from the controller. Raises
+    The summary gains ``controller_stats`` (resets, answers, races) from the controller and
+    ``perception_stats`` (published, rejected_images, infer_ms_mean) from the perception node. Raises
     GraphError naming the node if any process exits early or fails, or on timeout. ``monitor``,
     if given, is called every 50 ms while the graph runs with {node name: pid} (for example to
     sample memory).
@@ -254,10 +256,11 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
         if os.path.exists(summary_path):
             with open(summary_path) as f:
                 summary = json.load(f)
-        stats_path = os.path.join(workdir, "controller_stats.json")
-        if summary is not None and os.path.exists(stats_path):
-            with open(stats_path) as f:
-                summary["controller_stats"] = json.load(f)
+        for node in ("controller", "perception"):  # their counters, written as they stop
+            stats_path = os.path.join(workdir, f"{node}_stats.json")
+            if summary is not None and os.path.exists(stats_path):
+                with open(stats_path) as f:
+                    summary[f"{node}_stats"] = json.load(f)
         if interrupted is not None:
             raise GraphInterrupted(interrupted, summary and {**summary, "interrupted": True})
         if summary is None:

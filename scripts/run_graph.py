@@ -101,6 +101,10 @@ def summary_line(result: dict) -> dict:
     stats = result.pop("controller_stats", {})
     result["controller_resets"] = stats.get("resets")
     result["reset_races"] = stats.get("reset_races")
+    perception = result.pop("perception_stats", None)
+    if perception is not None:
+        result["rejected_images"] = perception.get("rejected_images")
+        result["perception_infer_ms"] = perception.get("infer_ms_mean")
     return result
 
 

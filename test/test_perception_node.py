@@ -29,6 +29,9 @@ def test_node_turns_sim_images_into_z_within_tolerance(tmp_path, domain_id, sens
     res = run_graph(GraphSpec(controller="excitation", sensor=sensor, fixation=1.0, episodes=6,
                               domain_id=domain_id, bag=bag), timeout_s=240)
     assert res["lockstep_timeouts"] == 0
+    # the perception node's counters reach the run's result
+    assert res["perception_stats"]["rejected_images"] == 0
+    assert res["perception_stats"]["published"] >= res["steps"]
     eps = BagReader(bag).episodes()
     state = np.concatenate([e.state for e in eps])
     z = np.concatenate([e.z for e in eps])
