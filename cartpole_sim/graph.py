@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -30,6 +31,10 @@ CONTROLLERS = {
 SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
 IMAGE_KINDS = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# Every run's scratch files (the nodes' summaries and counters) live in WORK_ROOT/<pid>_<random>/,
+# removed when the run ends; a run whose launcher was SIGKILLed leaves its directory behind, and
+# the next run_graph removes every directory whose launcher pid no longer lives.
+WORK_ROOT = os.path.join(tempfile.gettempdir(), "cartpole_graph")
 FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds.xml")
 
 
@@ -208,6 +213,25 @@ def stop(procs: dict[str, subprocess.Popen], grace_s: float = 20.0) -> None:
             p.wait()
 
 
+def sweep_orphaned_workdirs(root: str = WORK_ROOT) -> list[str]:
+    """Remove the scratch directories of runs whose launcher process is gone; returns them."""
+    removed = []
+    for name in os.listdir(root) if os.path.isdir(root) else []:
+        pid = name.split("_", 1)[0]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # its launcher still runs
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue  # another user's live process
+        shutil.rmtree(os.path.join(root, name), ignore_errors=True)
+        removed.append(name)
+    return removed
+
+
 def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor=None) -> dict:
     """Run the graph to the end of spec.episodes; return the sim's summary.
 
@@ -217,7 +241,9 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
     if given, is called every 50 ms while the graph runs with {node name: pid} (for example to
     sample memory).
     """
-    with tempfile.TemporaryDirectory(prefix="cartpole_graph_") as workdir:
+    sweep_orphaned_workdirs()
+    os.makedirs(WORK_ROOT, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"{os.getpid()}_", dir=WORK_ROOT) as workdir:
         cmds = node_commands(spec, workdir)
         env = graph_env(spec.domain_id)
         out = log if log is not None else subprocess.DEVNULL

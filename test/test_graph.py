@@ -235,3 +235,20 @@ def test_controller_node_without_its_file_fails_at_start_with_the_command(node, 
                        env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert missing in p.stderr and made_by in p.stderr, p.stderr
+
+
+def test_a_sigkilled_launcher_leaves_scratch_files_the_next_run_removes(domain_id):
+    """run_graph keeps its scratch files in graph.WORK_ROOT/<pid>_*; SIGKILL of the launcher
+    leaves them (its nodes still stop: PR_SET_PDEATHSIG), and the next run removes them."""
+    p, kids = start_long_run(domain_id)
+    mine = [d for d in os.listdir(graph.WORK_ROOT) if d.startswith(f"{p.pid}_")]
+    assert len(mine) == 1
+    p.kill()
+    p.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while any(alive(k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(alive(k) for k in kids)
+    assert os.path.isdir(os.path.join(graph.WORK_ROOT, mine[0]))  # left behind by the kill
+    run_graph(GraphSpec(controller="lqr", episodes=1, domain_id=domain_id), timeout_s=120)
+    assert not os.path.exists(os.path.join(graph.WORK_ROOT, mine[0]))
