@@ -23,10 +23,15 @@ frame while a recorder is more than ``flow_window`` frames behind, so the record
 never overflow; at the end every sim waits (up to ``ack_timeout_s``) until the recorders
 hold every message it published, since undelivered samples die with its writers.
 
-3. The sim accepts a force only if its header stamp equals the stamp of the frame it is
-   waiting on (lockstep) or lies within the current episode (realtime), so no command
+3. The sim accepts a force only if its header stamp equals the stamp of the frame it answers
+   (lockstep: the frame awaiting its force; realtime: the current frame, once), so no command
    computed in one episode can act in the next: stamps are unique and increase across
-   episodes.
+   episodes. Any other force is counted (``stale_forces`` before the frame, ``future_forces``
+   after it) and changes nothing the sim accepts next.
+4. Handshakes are checked the same way: an ack counts only from a node that plays the role it
+   claims in the graph (a controller publishes /cartpole/force, a recorder subscribes to it),
+   only for the current episode, and once per node; progress only from a recorder. Everything
+   else is dropped and counted by kind (``handshakes_rejected`` in the sim's summary).
 """
 from __future__ import annotations
 
@@ -107,7 +112,10 @@ def parse_episode_event(msg: DiagnosticArray) -> dict | None:
     for status in msg.status:
         if status.name == EPISODE_STATUS_NAME and status.message in (START, END, ACK, PROGRESS):
             out = {kv.key: kv.value for kv in status.values}
-            out["episode"] = int(out["episode"])
+            try:
+                out["episode"] = int(out["episode"])
+            except (KeyError, ValueError):
+                return None  # malformed: no episode index
             out["kind"] = status.message
             out["stamp_ns"] = stamp_ns(msg.header.stamp)
             return out

@@ -119,6 +119,8 @@ class SimNode(Node):
         self.finish_wall = 0.0
         self.held_frame = False  # a frame held back for a lagging recorder
         self.recorder_stalled = False  # a recorder fell silent: frames go on without waiting for it
+        self.role_nodes: dict[str, set[str]] = {proto.CONTROLLER: set(), proto.RECORDER: set()}
+        self.handshakes_rejected = {"malformed": 0, "unknown_node": 0, "other_episode": 0, "duplicate": 0}
         self.held_since = 0.0
         self.tau_ns = int(round(params.control_period_s * 1e9))
 
@@ -225,8 +227,22 @@ class SimNode(Node):
 
     def on_ack(self, msg: DiagnosticArray) -> None:
         event = proto.parse_episode_event(msg)
-        if event is not None and event["kind"] == proto.PROGRESS:
-            self.recorded[event.get("node", "")] = json.loads(event.get("counts", "{}"))
+        if event is None or event["kind"] not in (proto.ACK, proto.PROGRESS):
+            self.handshakes_rejected["malformed"] += 1
+            return
+        role, node = event.get("role", proto.CONTROLLER), event.get("node", "")
+        if event["kind"] == proto.PROGRESS:
+            role = proto.RECORDER
+        if not self.plays_role(node, role):
+            self.handshakes_rejected["unknown_node"] += 1
+            return
+        if event["kind"] == proto.PROGRESS:
+            try:
+                counts = {str(k): int(v) for k, v in json.loads(event.get("counts", "{}")).items()}
+            except (ValueError, TypeError, AttributeError):
+                self.handshakes_rejected["malformed"] += 1
+                return
+            self.recorded[node] = counts
             if self.recorder_stalled and self.recorders_caught_up():
                 self.recorder_stalled = False
                 self.get_logger().info("recorder caught up; holding frames for it again")
@@ -236,14 +252,28 @@ class SimNode(Node):
             if self.finishing and self.recorders_hold_everything():
                 self.done = True
             return
-        if (event is None or event["kind"] != proto.ACK or not self.awaiting_acks
-                or event["episode"] != self.sim.episode):
+        if event["episode"] != self.sim.episode:
+            self.handshakes_rejected["other_episode"] += 1
             return
-        role = event.get("role", proto.CONTROLLER)
-        if role in (proto.CONTROLLER, proto.RECORDER):
-            self.acks.add((role, event.get("node", "")))
+        if (role, node) in self.acks or not self.awaiting_acks:
+            self.handshakes_rejected["duplicate"] += 1
+            return
+        self.acks.add((role, node))
         if self.all_acked():
             self.first_frame_after_acks()
+
+    def plays_role(self, node: str, role: str) -> bool:
+        """Whether a node named `node` is in the graph as `role` claims: a controller publishes
+        /cartpole/force, a recorder subscribes to it (the graph is asked again only for a
+        name not seen in that role before)."""
+        if role not in (proto.CONTROLLER, proto.RECORDER):
+            return False
+        known = self.role_nodes[role]
+        if node not in known:
+            infos = (self.get_publishers_info_by_topic(proto.FORCE_TOPIC) if role == proto.CONTROLLER
+                     else self.get_subscriptions_info_by_topic(proto.FORCE_TOPIC))
+            known.update(i.node_name for i in infos)
+        return node in known
 
     def all_acked(self) -> bool:
         """Every expected controller and recorder has acknowledged the current start."""
@@ -422,7 +452,8 @@ class SimNode(Node):
             "steps": total_steps, "wall_s": wall,
             "steps_per_s": total_steps / wall if wall > 0 else 0.0,
             "forces_clamped": c.forces_clamped, "forces_rejected": c.forces_rejected,
-            **self.stats, "published": self.published, "results": self.results,
+            **self.stats, "handshakes_rejected": dict(self.handshakes_rejected),
+            "published": self.published, "results": self.results,
         }
         if self.latencies_s:
             lat = np.array(self.latencies_s) * 1e3

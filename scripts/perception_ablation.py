@@ -19,6 +19,8 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+import torch  # noqa: E402
+
 from cartpole_perception.dataset import generate  # noqa: E402
 from cartpole_perception.train import TrainConfig, train  # noqa: E402
 
@@ -26,6 +28,7 @@ from cartpole_perception.train import TrainConfig, train  # noqa: E402
 VARIANTS = {
     "paper_code": {"arch": "paper_code"},
     "roi": {},
+    "roi_batch256": {"batch_size": 256},  # the paper's code's batch
     "roi_onecycle_3e-3": {"schedule": "onecycle", "lr": 3e-3},
     "roi_batch32": {"batch_size": 32},
     "roi_batch128_onecycle_3e-3": {"batch_size": 128, "schedule": "onecycle", "lr": 3e-3},
@@ -50,8 +53,6 @@ def main(argv=None) -> int:
     if not 0 < a.fixation <= 1.0:
         ap.error("--fixation must be in (0, 1]")
     if a.threads:
-        import torch
-
         torch.set_num_threads(a.threads)
     data = os.path.join(a.data_dir, f"{a.modality}_l0_{a.fixation:.2f}_n{a.images}_seed{a.seed}")
     generate(data, a.fixation, a.modality, a.images, seed=a.seed)
@@ -74,22 +75,26 @@ def main(argv=None) -> int:
                "epochs": a.epochs, "changes": VARIANTS[name], "test_rmse_mm": meta["test_rmse_mm"],
                "train_time_s": meta["train_time_s"],
                "images_per_s": meta["image_passes"] / meta["train_time_s"],
-               "final_train_rmse_mm": 1e3 * meta["curve"][-1]["train_mse"] ** 0.5}
+               "final_train_rmse_mm": 1e3 * meta["curve"][-1]["train_mse"] ** 0.5,
+               "threads": torch.get_num_threads()}
         print(json.dumps(row), flush=True)
         with open(store, "a") as f:
             f.write(json.dumps(row) + "\n")
         done[key] = row
     rows = sorted(done.values(), key=lambda r: (r["modality"], r["fixation"], r["images"], r["epochs"]))
     lines = ["| modality | l0 | images | epochs | variant | change from the base | test RMSE mm | "
-             "train RMSE mm | images/s | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "train RMSE mm | images/s | threads | wall s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['modality']} | {r['fixation']:.1f} | {r['images']} | {r['epochs']} | {r['variant']} | "
                      f"{json.dumps(r['changes']) if r['changes'] else 'base'} | {r['test_rmse_mm']:.3f} | "
-                     f"{r['final_train_rmse_mm']:.3f} | {r['images_per_s']:.0f} | {r['train_time_s']:.0f} |")
+                     f"{r['final_train_rmse_mm']:.3f} | {r['images_per_s']:.0f} | {r.get('threads', '-')} | "
+                     f"{r['train_time_s']:.0f} |")
     with open(os.path.join(a.out, "ablation.md"), "w") as f:
         f.write("Perception recipe ablation (scripts/perception_ablation.py): one dataset per row group "
                 "(80/10/10 split), the same epochs, one change at a time. Base: ROI network "
-                "(cnn.py), batch 64, Adam 1e-3, cosine decay to 1e-5.\n\n" + "\n".join(lines) + "\n")
+                "(cnn.py), batch 64, Adam 1e-3, cosine decay to 1e-5. images/s is the throughput as "
+                "measured, which depends on what else the machine ran: one-thread runs shared the two "
+                "cores with other training runs, two-thread runs ran alone.\n\n" + "\n".join(lines) + "\n")
     print("\n".join(lines), file=sys.stderr)
     return 0
 

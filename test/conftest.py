@@ -7,12 +7,21 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-_domains = itertools.count(100 + os.getpid() % 50)
+# ROS 2 documents domain ids 0-101 as safe on Linux (higher ones can collide with ephemeral
+# ports); the graphs of a test run are sequential, so ids are reused in a cycle.
+_start = 1 + os.getpid() % 50
+_domains = itertools.cycle(list(range(_start, 102)) + list(range(1, _start)))
 
 
 @pytest.fixture
 def domain_id():
     """A ROS_DOMAIN_ID of its own for each graph a test starts."""
+    return next(_domains)
+
+
+@pytest.fixture(scope="module")
+def domain_id_module():
+    """A ROS_DOMAIN_ID for a graph a module-scoped fixture starts."""
     return next(_domains)
 
 

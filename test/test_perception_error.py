@@ -39,3 +39,27 @@ def test_white_error_is_told_from_slowly_varying_error():
     assert rho[1] == pytest.approx(0.95, abs=0.05) and white_noise_fraction(rho, 2000) < 0.3
     f, p = power_spectrum(slow, dt_s=0.02, nfft=128)
     assert f[-1] == pytest.approx(25.0) and p[1] > 10 * p[-1]  # red: power at low frequencies
+
+
+def test_perception_report_measures_a_shipped_model(tmp_path):
+    """scripts/perception_report.py on one shipped model, few poses and one closed-loop episode:
+    the JSON row has the error statistics, the closed-loop character and the timing, and both
+    figures are written."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    p = subprocess.run([sys.executable, os.path.join(root, "scripts", "perception_report.py"), "--fixations", "1.0",
+                        "--modalities", "depth", "--images", "40", "--episodes", "1", "--threads", "1",
+                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    (row,) = json.loads(p.stdout.strip().splitlines()[-1])
+    for key in ("nrmse_percent", "rmse_mm", "bias_mm", "max_abs_mm", "p99_abs_mm", "infer_ms", "closed_loop"):
+        assert key in row, key
+    assert row["rmse_mm"] <= row["max_abs_mm"] and row["closed_loop"]["steps"] >= 1
+    assert -1.0 <= row["closed_loop"]["rho_lag1"] <= 1.0
+    assert (tmp_path / "error_maps.png").stat().st_size > 0
+    assert (tmp_path / "error_closed_loop.png").stat().st_size > 0
+    assert (tmp_path / "table.md").read_text().count("| 1.0 | depth |") == 1

@@ -1,0 +1,58 @@
+"""Faults and hostile input from outside the graph: a real graph, a stray process beside it.
+
+Each test runs the lockstep H-infinity loop on true z at l0 = 1.0 with a fault, and checks that
+the run finishes with every episode, that the sim counts exactly what was sent, and that the
+episodes' rewards equal those of the same seeded run without the fault.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from cartpole_sim.graph import GraphSpec, graph_env, run_graph
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+EPISODES = 4
+
+
+def spec(domain_id):
+    return GraphSpec(controller="hinf", sensor="true", fixation=1.0, episodes=EPISODES, seed=7,
+                     domain_id=domain_id)
+
+
+@pytest.fixture(scope="module")
+def clean_rewards(domain_id_module):
+    r = run_graph(spec(domain_id_module), timeout_s=180)
+    return [x["steps"] for x in r["results"]]
+
+
+def run_beside(domain_id, argv):
+    """Run the graph with a helper process started beside it; returns (result, helper stdout)."""
+    helper = {}
+
+    def start(pids):
+        if "p" not in helper:
+            helper["p"] = subprocess.Popen([sys.executable] + argv, env=graph_env(domain_id), cwd=ROOT,
+                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        r = run_graph(spec(domain_id), timeout_s=180, monitor=start)
+    finally:
+        p = helper.get("p")
+        if p is not None:
+            p.send_signal(signal.SIGTERM)
+            out, err = p.communicate(timeout=30)
+    assert p.returncode == 0, err[-2000:]
+    return r, json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("as_controller", [False, True])
+def test_forged_handshakes_are_counted_and_change_nothing(domain_id, clean_rewards, as_controller):
+    argv = [os.path.join(ROOT, "test", "forge_handshakes.py")] + (["--as-controller"] if as_controller else [])
+    r, sent = run_beside(domain_id, argv)
+    assert [x["steps"] for x in r["results"]] == clean_rewards
+    assert sum(sent.values()) > 0, "the forger sent nothing: it never matched the sim"
+    assert r["handshakes_rejected"] == sent
+    assert r["unacked_starts"] == 0 and r["controller_stats"]["reset_races"] == 0
