@@ -11,15 +11,20 @@ from __future__ import annotations
 import json
 from typing import Callable
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from cartpole_sim import protocol as proto
+from cartpole_sim.model import CartpoleParams
 from cartpole_sim.process import run_node
 
 INPUTS = ("fixation", "joint_states")
+# In lockstep the next frame is the last answered + 1 period; in realtime frames may be missed
+# (a late answer, a lost message), so a measurement up to this many periods ahead is accepted.
+MAX_FRAMES_AHEAD = 50
 
 
 class ControllerNode(Node):
@@ -28,12 +33,16 @@ class ControllerNode(Node):
         if input_kind not in INPUTS:
             raise ValueError(f"input must be one of {INPUTS}, got {input_kind!r}")
         self.declare_parameter("stats_path", "")
+        self.declare_parameter("control_period_s", CartpoleParams().control_period_s)
+        self.tau_ns = int(round(self.get_parameter("control_period_s").value * 1e9))
+        if self.tau_ns <= 0:
+            raise ValueError("parameter control_period_s must be > 0")
         self.controller = make_controller(self)
         self.episode = 0
         self.episode_start_ns = -1
         self.last_answered_ns = -1
         self.stats = {"resets": 0, "answered": 0, "dropped_before_start": 0, "reset_races": 0,
-                      "answered_per_episode": {}}
+                      "measurements_rejected": 0, "events_rejected": 0, "answered_per_episode": {}}
         q = proto.HANDSHAKE_QOS
         self.pub = self.create_publisher(WrenchStamped, proto.FORCE_TOPIC, q)
         self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
@@ -45,7 +54,10 @@ class ControllerNode(Node):
 
     def on_episode(self, msg: DiagnosticArray) -> None:
         event = proto.parse_episode_event(msg)
-        if event is None or event["kind"] != proto.START:
+        if event is None:
+            self.stats["events_rejected"] += 1
+            return
+        if event["kind"] != proto.START:
             return
         start = event["stamp_ns"]
         if (event["episode"], start) == (self.episode, self.episode_start_ns):
@@ -74,12 +86,26 @@ class ControllerNode(Node):
         self.answer(msg.header.stamp, msg.point.x)
 
     def on_joint_states(self, msg: JointState) -> None:
-        self.answer(msg.header.stamp, proto.state_from_joint_states(msg))
+        try:
+            state = proto.state_from_joint_states(msg)
+        except ValueError:
+            self.stats["measurements_rejected"] += 1
+            return
+        self.answer(msg.header.stamp, state)
 
     def answer(self, stamp, measurement) -> None:
+        """Act on a measurement only if it can be the sim's next frame: stamped in the current
+        episode, on its frame grid (start + k periods), newer than the last one answered and at
+        most MAX_FRAMES_AHEAD periods after it, and finite. Anything else (a forged or garbled
+        message) is counted and leaves the controller's state as it was."""
         t = proto.stamp_ns(stamp)
         if t < self.episode_start_ns or self.episode_start_ns < 0:
             self.stats["dropped_before_start"] += 1
+            return
+        last = max(self.last_answered_ns, self.episode_start_ns - self.tau_ns)
+        if ((t - self.episode_start_ns) % self.tau_ns or not last < t <= last + MAX_FRAMES_AHEAD * self.tau_ns
+                or not np.all(np.isfinite(measurement))):
+            self.stats["measurements_rejected"] += 1
             return
         u = float(self.controller.act(measurement))
         out = WrenchStamped()

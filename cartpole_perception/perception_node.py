@@ -76,7 +76,7 @@ class PerceptionNode(Node):
         torch.set_num_threads(threads)
         self.estimator = FixationEstimator(self.sensor, self.fixation_m,
                                            model_file=self.get_parameter("model_path").value or None)
-        self.stats = {"published": 0, "rejected_images": 0}
+        self.stats = {"published": 0, "rejected_images": 0, "rejected_joint_states": 0}
         self.pub = self.create_publisher(PointStamped, proto.FIXATION_TOPIC, proto.HANDSHAKE_QOS)
         # Discovery is asymmetric: a controller can see this publisher (and ack the sim) before
         # this publisher has matched the controller's reader, and a fixation published then is
@@ -108,7 +108,13 @@ class PerceptionNode(Node):
         self.stats["published"] += 1
 
     def on_joint_states(self, msg: JointState) -> None:
-        state = proto.state_from_joint_states(msg)
+        try:
+            state = proto.state_from_joint_states(msg)
+        except ValueError as e:
+            self.stats["rejected_joint_states"] += 1
+            self.get_logger().error(f"rejected joint states ({self.stats['rejected_joint_states']} so far): "
+                                    f"{e}", throttle_duration_sec=1.0)
+            return
         self.publish(msg.header, fixation_depth(state[0], state[2], self.fixation_m))
 
     def on_image(self, msg: Image) -> None:

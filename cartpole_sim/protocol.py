@@ -92,8 +92,14 @@ def state_from_joint_states(msg) -> np.ndarray:
     """[h, h', theta, theta'] from the sim's JointState (any object with name, position and
     velocity: an rclpy message or one decoded from a bag)."""
     names = list(msg.name)
-    i, j = names.index(CART_JOINT_NAME), names.index(POLE_JOINT_NAME)
-    return np.array([msg.position[i], msg.velocity[i], msg.position[j], msg.velocity[j]])
+    try:
+        i, j = names.index(CART_JOINT_NAME), names.index(POLE_JOINT_NAME)
+        state = np.array([msg.position[i], msg.velocity[i], msg.position[j], msg.velocity[j]], float)
+    except (ValueError, IndexError) as e:
+        raise ValueError(f"malformed joint states (names {names[:4]}): {e}") from None
+    if not np.all(np.isfinite(state)):
+        raise ValueError(f"non-finite joint states {state}")
+    return state
 
 
 def episode_event(kind: str, episode: int, stamp: int, **values) -> DiagnosticArray:

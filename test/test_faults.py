@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -56,3 +57,40 @@ def test_forged_handshakes_are_counted_and_change_nothing(domain_id, clean_rewar
     assert sum(sent.values()) > 0, "the forger sent nothing: it never matched the sim"
     assert r["handshakes_rejected"] == sent
     assert r["unacked_starts"] == 0 and r["controller_stats"]["reset_races"] == 0
+
+
+def test_a_burst_of_garbage_on_every_topic_is_counted_and_changes_nothing(domain_id, clean_rewards):
+    r, out = run_beside(domain_id, [os.path.join(ROOT, "test", "garbage_burst.py")])
+    sent = out["sent"]
+    assert [x["steps"] for x in r["results"]] == clean_rewards
+    assert r["stale_forces"] + r["future_forces"] == sent["force"]
+    assert sum(r["handshakes_rejected"].values()) == sent["ack"]
+    c = r["controller_stats"]
+    assert c["measurements_rejected"] + c["dropped_before_start"] == sent["fixation"]
+    assert c["events_rejected"] == sent["episode"] and c["reset_races"] == 0
+    assert r["perception_stats"]["rejected_joint_states"] == sent["joint_states"]
+
+
+@pytest.mark.parametrize("node", ["perception", "controller"])
+def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node):
+    """SIGSTOP perception or the controller for 3 s mid-run, then SIGCONT: the lockstep sim
+    steps on with 0 N after each lockstep_timeout_s (counted), and the run ends with every
+    episode; the nodes' late answers to frames already stepped are counted as stale."""
+    times = {}
+
+    def stall(pids):
+        now = time.monotonic()
+        times.setdefault("t0", now)
+        if "stopped" not in times and now - times["t0"] > 5.0:
+            os.kill(pids[node], signal.SIGSTOP)
+            times["stopped"] = now
+        elif "stopped" in times and "resumed" not in times and now - times["stopped"] > 3.0:
+            os.kill(pids[node], signal.SIGCONT)
+            times["resumed"] = now
+
+    s = spec(domain_id)
+    s.episodes = 8
+    r = run_graph(s, timeout_s=240, monitor=stall)
+    assert "resumed" in times, "the run ended before the node was resumed"
+    assert r["episodes"] == 8 and len(r["results"]) == 8
+    assert r["lockstep_timeouts"] >= 1
