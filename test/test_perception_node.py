@@ -57,10 +57,11 @@ def test_bad_images_are_rejected_counted_and_survived(tmp_path, domain_id):
     finally:
         node.send_signal(signal.SIGTERM)
         _, err = node.communicate(timeout=30)
-    assert set(out["got"]) == {"3"}, out  # only the good image produced a z
-    assert abs(out["got"]["3"] - out["z_true"]) < 4 * model_test_rmse_m("depth", 1.0)
+    good = str(out["bad"] + 1)
+    assert set(out["got"]) == {good}, out  # only the good image produced a z
+    assert abs(out["got"][good] - out["z_true"]) < 4 * model_test_rmse_m("depth", 1.0)
     counts = json.loads(stats.read_text())
-    assert counts["rejected_images"] == 2 and counts["published"] == 1, counts
+    assert counts["rejected_images"] == out["bad"] == 10 and counts["published"] == 1, counts
     assert "rejected image (1 so far)" in err and "encoding 32FC1" in err, err  # later ones throttled
 
 
