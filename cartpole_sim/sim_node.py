@@ -249,8 +249,9 @@ class SimNode(Node):
             if self.held_frame and self.recorders_caught_up():
                 self.held_frame = False
                 self.publish_frame()
-            if self.finishing and self.recorders_hold_everything():
+            if self.finishing and not self.done and self.recorders_hold_everything():
                 self.done = True
+                self.write_summary()  # again: now with what the recorders hold
             return
         if event["episode"] != self.sim.episode:
             self.handshakes_rejected["other_episode"] += 1
@@ -417,10 +418,11 @@ class SimNode(Node):
                 f"{self.recorders} recorder(s) only {sorted(self.acks)} acknowledged the start "
                 f"within {ack_timeout} s; going on")
             self.first_frame_after_acks()
-        if self.finishing and now - self.finish_wall > self.ack_timeout_s:
+        if self.finishing and not self.done and now - self.finish_wall > self.ack_timeout_s:
             self.get_logger().warning(
                 f"recorder holds {self.recorded} of {self.published} after {self.ack_timeout_s} s; exiting")
             self.done = True
+            self.write_summary()
         if self.held_frame and now - self.held_since > self.ack_timeout_s:
             self.stats["recorder_stalls"] += 1
             self.get_logger().warning(
@@ -454,6 +456,9 @@ class SimNode(Node):
             "forces_clamped": c.forces_clamped, "forces_rejected": c.forces_rejected,
             **self.stats, "handshakes_rejected": dict(self.handshakes_rejected),
             "published": self.published, "results": self.results,
+            # messages the sim published that its recorders' last progress did not hold
+            "recorder_missing": ({t: n - min(self.recorded_counts(t)) for t, n in self.published.items()}
+                                 if self.recorders else {}),
         }
         if self.latencies_s:
             lat = np.array(self.latencies_s) * 1e3

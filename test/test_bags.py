@@ -126,6 +126,7 @@ def test_recording_keeps_up_with_lockstep_images(tmp_path, domain_id, images):
         assert info["topics"][topic]["count"] == n, topic  # no message lost
     assert info["topics"][proto.FORCE_TOPIC]["count"] == r["controller_stats"]["answered"]
     assert r["recorder_stalls"] == 0 and r["steps_per_s"] > 50
+    assert set(r["recorder_missing"].values()) == {0}
     print(f"lockstep with depth+rgb recorded: {r['steps_per_s']:.0f} steps/s")
 
 
@@ -234,5 +235,7 @@ def test_a_stalled_recorder_never_stops_the_sim_and_records_again_after(tmp_path
     assert "resumed" in times, "the run ended before the recorder was resumed; lengthen it"
     assert [x["steps"] for x in r["results"]] == [500] * 16
     assert r["recorder_stalls"] >= 1, {k: v for k, v in r.items() if k not in ("results", "latency_ms")}
+    info = BagReader(bag).info()  # what the sim says the bag lacks is what it lacks
+    assert all(info["topics"][t]["count"] == n - r["recorder_missing"][t] for t, n in r["published"].items())
     events = BagReader(bag).episode_events()
     assert 16 in events and events[16].get("steps") == 500, events.get(16)
