@@ -150,3 +150,18 @@ def test_a_model_of_the_old_architecture_is_refused_with_the_command(tmp_path):
     with pytest.raises(ValueError, match=r"old architecture.*scripts/train_perception.py --fixations 1 "
                                          r"--modalities depth"):
         load_model("depth", 1.0, str(old))
+
+
+def test_train_script_refuses_a_cuda_device_it_does_not_have_and_bad_arguments():
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    script = os.path.join(root, "scripts", "train_perception.py")
+    for args, needle in ((["--device", "cuda"], "CUDA"), (["--fixations", "1.5"], "fixations"),
+                         (["--lr", "0"], "lr")):
+        if needle == "CUDA" and torch.cuda.is_available():
+            continue
+        p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and needle in p.stderr, (args, p.stderr[-500:])
