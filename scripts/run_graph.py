@@ -100,10 +100,12 @@ def summary_line(result: dict) -> dict:
     result.pop("results", None)
     stats = result.pop("controller_stats", {})
     result["controller_resets"] = stats.get("resets")
-    result["reset_races"] = stats.get("reset_races")
+    for key in ("reset_races", "measurements_rejected", "events_rejected"):
+        result[key] = stats.get(key)
     perception = result.pop("perception_stats", None)
     if perception is not None:
         result["rejected_images"] = perception.get("rejected_images")
+        result["rejected_joint_states"] = perception.get("rejected_joint_states")
         result["perception_infer_ms"] = perception.get("infer_ms_mean")
     return result
 
