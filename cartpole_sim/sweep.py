@@ -82,6 +82,7 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False
             "wall_s": time.monotonic() - t0, "domain_id": domain_id,
             "lockstep_timeouts": summary.get("lockstep_timeouts", 0),
             "stale_forces": summary.get("stale_forces", 0),
+            "future_forces": summary.get("future_forces", 0),
             "bag": bag}
 
 
