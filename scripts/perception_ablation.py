@@ -34,6 +34,9 @@ VARIANTS = {
     "roi_batch128_onecycle_3e-3": {"batch_size": 128, "schedule": "onecycle", "lr": 3e-3},
     "roi_batch32_onecycle_3e-3": {"batch_size": 32, "schedule": "onecycle", "lr": 3e-3},
     "roi_batch16_onecycle_2e-3": {"batch_size": 16, "schedule": "onecycle", "lr": 2e-3},
+    # the shipped recipe on the paper's code's network: what the region of interest buys there
+    "paper_code_batch32_onecycle_3e-3": {"arch": "paper_code", "batch_size": 32, "schedule": "onecycle",
+                                         "lr": 3e-3},
 }
 
 
