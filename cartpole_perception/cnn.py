@@ -13,9 +13,9 @@ Two architectures, both from the paper (Appendix G and its code), told apart by 
   4x1, flatten 256 x 4 x 1 = 1024, then 1024 -> 64 -> 1. The camera looks along the track, so
   every pose of |h| <= 0.6 m, |theta| <= 15 deg, l0 <= 1 m projects into columns 41-59 and
   rows 27-119 (``test_perception.py`` renders the extreme poses to hold this); the other 91%
-  of the pixels are background and carry no information. 3.0x fewer multiply-adds per image
-  (0.5 ms instead of 1.4 ms at batch 1 on one thread here), 3x more images per second in
-  training.
+  of the pixels are background and carry no information. 5.6x fewer multiply-adds per image
+  (6.4 M instead of 36 M for depth), 4.4x more images per second in training here
+  (scripts/perception_ablation.py, README: Perception).
 
 Inputs are normalized by ``preprocess``: depth [m] -> (min(depth, FAR) - camera distance) / 1 m,
 with no return (+inf) mapped to FAR; RGB uint8 -> [0, 1]; then cropped to the spec's region.
