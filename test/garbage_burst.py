@@ -79,7 +79,7 @@ def main() -> int:
         pubs[kind].publish(msg)
         sent[kind] += 1
         time.sleep(max(0.0, t0 + (i + 1) / len(order) - time.monotonic()))  # 1,000 in 1 s
-    print(json.dumps({"sent": sent, "burst_s": time.monotonic() - t0}), flush=True)
+    print(json.dumps({"sent": sent, "burst_s": time.monotonic() - t0, "burst_end": time.monotonic()}), flush=True)
     try:
         while True:
             time.sleep(0.1)

@@ -16,7 +16,7 @@ import pytest
 from cartpole_sim.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-EPISODES = 4
+EPISODES = 12  # long enough (about 6 s of lockstep) for a helper's 1 s burst to land inside the run
 
 
 def spec(domain_id):
@@ -40,6 +40,7 @@ def run_beside(domain_id, argv):
                                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         r = run_graph(spec(domain_id), timeout_s=180, monitor=start)
+        r["ended"] = time.monotonic()  # the monotonic clock is the host's: comparable across processes
     finally:
         p = helper.get("p")
         if p is not None:
@@ -61,6 +62,7 @@ def test_forged_handshakes_are_counted_and_change_nothing(domain_id, clean_rewar
 
 def test_a_burst_of_garbage_on_every_topic_is_counted_and_changes_nothing(domain_id, clean_rewards):
     r, out = run_beside(domain_id, [os.path.join(ROOT, "test", "garbage_burst.py")])
+    assert out["burst_end"] < r["ended"] - 0.5, "the run ended before the burst was over; lengthen it"
     sent = out["sent"]
     assert [x["steps"] for x in r["results"]] == clean_rewards
     assert r["stale_forces"] + r["future_forces"] == sent["force"]
@@ -88,9 +90,7 @@ def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node):
             os.kill(pids[node], signal.SIGCONT)
             times["resumed"] = now
 
-    s = spec(domain_id)
-    s.episodes = 8
-    r = run_graph(s, timeout_s=240, monitor=stall)
+    r = run_graph(spec(domain_id), timeout_s=240, monitor=stall)
     assert "resumed" in times, "the run ended before the node was resumed"
-    assert r["episodes"] == 8 and len(r["results"]) == 8
+    assert r["episodes"] == EPISODES and len(r["results"]) == EPISODES
     assert r["lockstep_timeouts"] >= 1
