@@ -43,13 +43,15 @@ def env_episodes(env, controller, episodes: int, seed: int) -> list[int]:
     """Steps survived per episode through the Gymnasium env (z_history_env.ZHistoryEnv), the
     controller answering the newest z of each observation; the first reset seeds the env, as
     the sim node seeds its Simulation, so a seed gives the graph's initial states."""
+    from .z_history_env import newest_z
+
     rewards = []
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed if ep == 0 else None)
         controller.reset()
         total, done = 0, False
         while not done:
-            u = controller.act(float(obs[-1]))
+            u = controller.act(newest_z(obs))
             obs, r, terminated, truncated, _ = env.step([u / env.force_scale_n])
             total, done = total + int(r), terminated or truncated
         rewards.append(total)

@@ -1,10 +1,15 @@
 """The SAC controller at run time: a trained stable-baselines3 policy on the z history.
 
 ``SacController.load(path)`` checks that the policy fits (observation: the H-value z history,
-alone or as the "z" entry of the training env's Dict; one action) and fails with a clear
-message otherwise; ``act(z)`` appends z, runs the actor deterministically (the mean action) and
-returns the force [N]; ``reset()`` clears the history. Only the actor runs: the critics of a
-shipped policy read the sim's state (sac_networks.py), which a deployed controller never has.
+alone or as the "z" entry of the training env's Dict, optionally with the last K forces as its
+"u" entry; one action) and fails with a clear message otherwise; ``act(z)`` appends z, runs the
+actor deterministically (the mean action), appends the force it returns to its own force
+history (where the policy reads one) and returns the force [N]; ``reset()`` clears both
+histories. Only the actor runs: the critics of a shipped policy read the sim's state
+(sac_networks.py), which a deployed controller never has.
+
+What a policy reads is named by ``observation_name``: "z" (the z history alone, Appendix F)
+or "z+uK" (and the last K forces).
 """
 from __future__ import annotations
 
@@ -12,7 +17,7 @@ import os
 
 import numpy as np
 
-from .z_history import HISTORY, ZHistory
+from .z_history import HISTORY, ForceHistory, ZHistory
 
 POLICY_DIR = os.path.join(os.path.dirname(__file__), "policies")
 
@@ -32,6 +37,20 @@ def history_length(observation_space) -> int | None:
     return None
 
 
+def force_history_length(observation_space) -> int:
+    """K of a policy's force history (the Dict's "u" entry), 0 where it reads none."""
+    from gymnasium import spaces
+
+    if isinstance(observation_space, spaces.Dict) and "u" in observation_space.spaces:
+        return int(observation_space.spaces["u"].shape[0])
+    return 0
+
+
+def observation_name(forces: int) -> str:
+    """"z" for the z history alone, "z+uK" with the last K forces."""
+    return "z" if forces == 0 else f"z+u{forces}"
+
+
 class SacController:
     def __init__(self, model, force_limit_n: float = 10.0) -> None:
         import torch  # here, not at module level: the sweep driver imports policy_path only
@@ -42,12 +61,17 @@ class SacController:
             raise ValueError(f"policy observes {model.observation_space} and acts {act}; "
                              "expected a (H,) z history and one action")
         self.model, self.torch = model, torch
-        self.dict_obs = isinstance(model.observation_space, spaces.Dict)  # the training env's {"z", "state"}
+        self.dict_obs = isinstance(model.observation_space, spaces.Dict)  # the training env's {"z", ["u",] "state"}
         self.history = ZHistory(h)
+        k = force_history_length(model.observation_space)
+        self.forces = ForceHistory(k) if k else None
+        self.observation = observation_name(k)
         self.limit = float(force_limit_n)
 
     @classmethod
-    def load(cls, path: str, force_limit_n: float = 10.0, history: int = HISTORY) -> "SacController":
+    def load(cls, path: str, force_limit_n: float = 10.0, history: int = HISTORY,
+             observation: str | None = None) -> "SacController":
+        """The policy at `path`; with `observation` ("z", "z+uK") it must read exactly that."""
         if not os.path.exists(path):
             raise FileNotFoundError(f"no SAC policy at {path}. Train it with: python scripts/train_sac.py ...")
         from stable_baselines3 import SAC
@@ -59,13 +83,26 @@ class SacController:
         h = history_length(model.observation_space)
         if h != history:
             raise ValueError(f"{path} observes {model.observation_space}, not the ({history},) z history")
+        reads = observation_name(force_history_length(model.observation_space))
+        if observation is not None and reads != observation:
+            raise ValueError(f"{path} was trained on the observation {reads!r}, not {observation!r} "
+                             f"('z': the z history alone; 'z+uK': and the last K forces). Load it with "
+                             f"observation {reads!r}, or train one with python scripts/train_sac.py --forces K")
         return cls(model, force_limit_n)
 
     def reset(self) -> None:
         self.history.clear()
+        if self.forces is not None:
+            self.forces.clear()
 
     def act(self, z_m: float) -> float:
         z = self.torch.as_tensor(self.history.push(z_m)[None].copy())
+        obs = {"z": z} if self.dict_obs else z
+        if self.forces is not None:
+            obs["u"] = self.torch.as_tensor(self.forces.buf[None].copy())
         with self.torch.no_grad():
-            a = self.model.actor({"z": z} if self.dict_obs else z, deterministic=True)
-        return float(np.clip(self.limit * float(a.reshape(-1)[0]), -self.limit, self.limit))
+            a = self.model.actor(obs, deterministic=True)
+        u = float(np.clip(self.limit * float(a.reshape(-1)[0]), -self.limit, self.limit))
+        if self.forces is not None:
+            self.forces.push(u / self.limit)
+        return u

@@ -58,17 +58,22 @@ def feature_scales(histories: np.ndarray, order: int = ORDER) -> list[float]:
 
 
 class DifferenceFeatures(BaseFeaturesExtractor):
-    """SB3 features extractor: z history (H,) -> the standardized difference features (H,).
+    """SB3 features extractor: z history (H,) -> the standardized difference features (H,),
+    followed by the last K forces (K,) as they are (fractions of the limit, already in [-1, 1])
+    where the observation has them.
 
-    Takes a Box (H,) observation, or a Dict whose "z" entry is the history (the training env
-    with the sim's state for the critics, sac_networks.py), of which it reads only "z".
-    No trainable parameters; `scales` as from `feature_scales`, saved with the policy."""
+    Takes a Box (H,) observation, or a Dict whose "z" entry is the history and whose optional
+    "u" entry holds the forces (the training env also carries the sim's state for the critics,
+    sac_networks.py, which this layer never reads). No trainable parameters; `scales` as from
+    `feature_scales`, saved with the policy."""
 
     def __init__(self, observation_space: gym.Space, scales: list[float], order: int = ORDER) -> None:
         self.key = "z" if isinstance(observation_space, gym.spaces.Dict) else None
         box = observation_space[self.key] if self.key else observation_space
+        self.with_forces = self.key is not None and "u" in observation_space.spaces
         h = int(box.shape[0])
-        super().__init__(observation_space, h)
+        k = int(observation_space["u"].shape[0]) if self.with_forces else 0
+        super().__init__(observation_space, h + k)
         if len(scales) != order + 1 or min(scales) <= 0:
             raise ValueError(f"need {order + 1} positive scales, got {scales}")
         per_row = np.full(h, float(scales[0]))
@@ -79,4 +84,7 @@ class DifferenceFeatures(BaseFeaturesExtractor):
 
     def forward(self, observations) -> torch.Tensor:
         z = observations[self.key] if self.key else observations
-        return z.float() @ self.matrix
+        features = z.float() @ self.matrix
+        if self.with_forces:
+            features = torch.cat([features, observations["u"].float()], dim=-1)
+        return features

@@ -33,3 +33,25 @@ class ZHistory:
             self.buf[:-1] = self.buf[1:]
             self.buf[-1] = z_m
         return self.buf
+
+
+class ForceHistory:
+    """The last K forces the policy sent, as fractions of the force limit, newest last.
+
+    The optional second entry of the SAC observation (ablation (a) of the SAC issue: the
+    information an H-infinity controller's state carries besides the z history). Zeros after
+    a clear: no force acts before an episode's first frame (the sim resets it to 0 N)."""
+
+    def __init__(self, length: int) -> None:
+        if length < 1:
+            raise ValueError(f"force history length must be >= 1, got {length}")
+        self.buf = np.zeros(length, np.float32)
+
+    def clear(self) -> None:
+        self.buf[:] = 0.0
+
+    def push(self, fraction: float) -> np.ndarray:
+        """Append a force [fraction of the limit, in [-1, 1]]; returns the history (a view)."""
+        self.buf[:-1] = self.buf[1:]
+        self.buf[-1] = fraction
+        return self.buf

@@ -44,11 +44,14 @@ from stable_baselines3 import SAC  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_control.sac import SacController, policy_path  # noqa: E402
+from cartpole_control.sac import SacController, observation_name, policy_path  # noqa: E402
 from cartpole_control.sac_networks import ALPHA, APPENDIX_F, NET_ARCH, make_sac  # noqa: E402
 from cartpole_control.rollout import evaluate  # noqa: E402
 from cartpole_control.z_features import ORDER, feature_scales  # noqa: E402
 from cartpole_control.z_history_env import WithState, ZHistoryEnv, random_force_histories  # noqa: E402
+from cartpole_sim.model import POLE_MODELS, CartpoleParams  # noqa: E402
+
+DEFAULT_FORCES = 0  # forces in the actor's observation by default (0: the z history alone)
 
 
 class Progress(BaseCallback):
@@ -152,13 +155,15 @@ def plot_curve(csv_path: str, png: str, title: str) -> None:
 def variant(a) -> str:
     """'' for the shipped networks, else what the ablation changes (names its data and policy)."""
     parts = ([] if a.critic == "state" else ["critic-z"]) + ([] if a.actor_input == "differences" else ["raw"])
+    parts += [f"u{a.forces}"] if a.forces != DEFAULT_FORCES else []
+    parts += [] if a.pole_model == "point_mass" else ["rod"]
     return "".join("_" + p for p in parts)
 
 
 def train_cell(sensor, l0, a, command) -> dict:
     cell_dir = os.path.join(a.data_dir, f"{sensor}_l0_{l0:.2f}_seed{a.seed}{variant(a)}")
     os.makedirs(cell_dir, exist_ok=True)
-    z_env = ZHistoryEnv(sensor, l0)
+    z_env = ZHistoryEnv(sensor, l0, params=CartpoleParams(pole_model=a.pole_model), forces=a.forces)
     env = WithState(z_env)
     ckpt = os.path.join(cell_dir, "checkpoint.zip")
     if os.path.exists(ckpt) and not a.fresh:
@@ -178,7 +183,7 @@ def train_cell(sensor, l0, a, command) -> dict:
         model = make_sac(env, sensor, scales, a.seed, a.batch_size, min(a.steps, 1_000_000), a.learning_starts,
                          a.critic)
     scales = model.policy_kwargs["features_extractor_kwargs"]["scales"]
-    eval_env = ZHistoryEnv(sensor, l0, estimator=z_env.estimator)
+    eval_env = ZHistoryEnv(sensor, l0, params=CartpoleParams(pole_model=a.pole_model), estimator=z_env.estimator)
     eval_env.sim.seed(a.seed + 10_000)
 
     def eval_fn(m):
@@ -194,7 +199,8 @@ def train_cell(sensor, l0, a, command) -> dict:
     os.makedirs(os.path.dirname(out), exist_ok=True)
     model.save(out)
     plot_curve(cb.csv_path, os.path.splitext(out)[0] + ".png", f"SAC {sensor}, l0 = {l0}")
-    meta = {"sensor": sensor, "fixation": l0, "seed": a.seed, "command": command,
+    meta = {"sensor": sensor, "fixation": l0, "pole_model": a.pole_model, "seed": a.seed, "command": command,
+            "observation": observation_name(a.forces),
             "budget": {"env_steps": a.steps, "max_episodes": a.max_episodes},
             "paper_budget": {"max_episodes": 10000, "steps_to_converge": "over 500k (Fig. 5)"},
             "env_steps": int(model.num_timesteps), "episodes": len(cb.rewards), "wall_s": cb.wall(),
@@ -202,9 +208,10 @@ def train_cell(sensor, l0, a, command) -> dict:
             "hyperparameters": {"alpha": ALPHA[sensor], "tau": APPENDIX_F["tau"], "gamma": APPENDIX_F["gamma"],
                                 "lr": APPENDIX_F["learning_rate"],
                                 "net_arch": list(NET_ARCH), "batch_size": a.batch_size,
-                                "history": z_env.observation_space.shape[0]},
+                                "history": z_env.history.buf.shape[0], "forces": a.forces},
             "networks": {"actor": f"z history -> z_features.DifferenceFeatures (orders 0-{len(scales) - 1})"
-                                  " -> 256-256 ReLU",
+                                  + (f", beside the last {a.forces} forces / limit" if a.forces else "")
+                                  + " -> 256-256 ReLU",
                          "critics": ("sim state (h, h', theta, theta') -> 256-256 ReLU (training only)"
                                      if a.critic == "state" else
                                      "the actor's input layer on the z history -> 256-256 ReLU"),
@@ -242,11 +249,19 @@ def main(argv=None) -> int:
     ap.add_argument("--actor-input", choices=("differences", "raw"), default="differences",
                     help="the actor's input layer: the difference basis (shipped) or the raw history "
                          "divided by its spread (ablation)")
+    ap.add_argument("--forces", type=int, default=DEFAULT_FORCES,
+                    help="K: the actor also reads the last K forces it sent (0: the z history alone, "
+                         "Appendix F); a policy's .json names its observation ('z' or 'z+uK')")
+    ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",
+                    help="the simulated pole: point_mass (the paper's theory, default) or uniform_rod "
+                         "(what the paper's code simulated); a rod policy's name ends in _rod")
     ap.add_argument("--out-dir", default=os.path.dirname(policy_path("true", 1.0)),
                     help="where the policy, its metadata, log and curve go (default: the shipped ones); "
-                         "an ablation's names end in _critic-z and/or _raw")
+                         "an ablation's names end in _critic-z, _raw, _uK and/or _rod")
     ap.add_argument("--data-dir", default=os.path.join(ROOT, "data", "sac"))
     a = ap.parse_args(argv)
+    if a.forces < 0:
+        ap.error("--forces must be >= 0")
     if a.steps < 1 or a.max_episodes < 1 or a.checkpoint_every < 1 or a.scale_steps < 2:
         ap.error("--steps, --max-episodes and --checkpoint-every must be >= 1, --scale-steps >= 2")
     if any(not 0 < f <= 1.0 for f in a.fixations):
