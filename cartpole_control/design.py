@@ -48,12 +48,13 @@ def identify(trajs: list[Trajectory], method: str, fixation_m: float, samples: i
 
 
 def design(model: LinearModel, epsilon: float, fixation_m: float,
-           params: CartpoleParams = CartpoleParams()) -> tuple[hs.HinfDesign, dict]:
-    """Synthesize and check; the record holds gamma, ||T||_inf (true ZOH plant) and the bound."""
-    d = hs.synthesize(model, epsilon)
+           params: CartpoleParams = CartpoleParams(), noise_weight: float = 1.0) -> tuple[hs.HinfDesign, dict]:
+    """Synthesize and check; the record holds gamma, ||T||_inf (true ZOH plant) and the bound.
+    noise_weight: the output-noise weight nu of hinf_synthesis.generalized_plant."""
+    d = hs.synthesize(model, epsilon, noise_weight=noise_weight)
     checks = hs.check(d, model, discrete_plant(fixation_m, params, "zoh"))
     bound = theorem1_bound(*poles_and_zeros(fixation_m, params, "zoh"))
-    record = {"epsilon": float(epsilon), "gamma": d.gamma, "hinf_T": checks["hinf_T_true"],
+    record = {"epsilon": float(epsilon), "noise_weight": float(noise_weight), "gamma": d.gamma, "hinf_T": checks["hinf_T_true"],
               "hinf_T_model": checks["hinf_T_model"], "bound": bound,
               "stable_with_model": checks["stable_with_model"], "stable_with_true": checks["stable_with_true"],
               "synthesis_s": d.synthesis_s, "synthesis": d.info,

@@ -3,7 +3,11 @@
 Generalized plant on an identified model (A, B, C), with disturbances on the state and the
 output, w = [w_x; w_y], and regulated output r = [x; eps u]:
 
-    x+ = A x + B u + w_x,     y = C x + w_y,     r = [I; 0] x + [0; eps] u.
+    x+ = A x + B u + w_x,     y = C x + nu w_y,     r = [I; 0] x + [0; eps] u.
+
+nu (the output-noise weight, 1 in Appendix C) scales the measurement-noise channel against the
+state disturbance: a larger nu makes the synthesis pay for amplifying perception error (the
+w_y -> r path runs through the controller's gain), so it buys lower-gain controllers.
 
 An H-infinity controller u = K y with ||T_rw||_inf < gamma keeps the loop stable for every
 stable Delta: r -> w with ||Delta||_inf < 1 / gamma (small gain). That Delta is the
@@ -34,17 +38,20 @@ from .sysid.linear_model import LinearModel
 PAPER_EPSILON = {"true": 5e-3, "depth": 1e-6, "rgb": 1e-6}  # Appendix D
 
 
-def generalized_plant(model: LinearModel, epsilon: float) -> control.StateSpace:
-    """P with inputs [w_x (n), w_y (1), u (1)] and outputs [x (n), eps u (1), y (1)]."""
+def generalized_plant(model: LinearModel, epsilon: float, noise_weight: float = 1.0) -> control.StateSpace:
+    """P with inputs [w_x (n), w_y (1), u (1)] and outputs [x (n), eps u (1), y (1)];
+    noise_weight is nu, the gain of w_y into y."""
     if not epsilon > 0:
         raise ValueError(f"epsilon must be positive, got {epsilon!r}")
+    if not noise_weight > 0:
+        raise ValueError(f"noise_weight must be positive, got {noise_weight!r}")
     A, B, C = model.A, model.B, model.C
     n = A.shape[0]
     B1 = np.hstack([np.eye(n), np.zeros((n, 1))])
     C1 = np.vstack([np.eye(n), np.zeros((1, n))])
     D11 = np.zeros((n + 1, n + 1))
     D12 = np.vstack([np.zeros((n, 1)), [[epsilon]]])
-    D21 = np.hstack([np.zeros((1, n)), [[1.0]]])
+    D21 = np.hstack([np.zeros((1, n)), [[float(noise_weight)]]])
     return control.ss(A, np.hstack([B1, B]), np.vstack([C1, C]),
                       np.block([[D11, D12], [D21, np.zeros((1, 1))]]), model.dt_s)
 
@@ -87,14 +94,14 @@ def lft_lower(P: control.StateSpace, K: control.StateSpace) -> control.StateSpac
 
 
 def synthesize(model: LinearModel, epsilon: float, gamma_max: float = 1e8,
-               iterations: int = 40, rtol: float = 1e-3) -> HinfDesign:
+               iterations: int = 40, rtol: float = 1e-3, noise_weight: float = 1.0) -> HinfDesign:
     """The discrete-time H-infinity controller for `model`, gamma bisected (bounded time).
 
     An upper gamma is found on the grid 1e2, 1e3, ... gamma_max (SB10DD can fail from poor
     conditioning at very large gamma as well as at too small a one), then bisected.
     """
     t0 = time.perf_counter()
-    P = generalized_plant(model, epsilon)
+    P = generalized_plant(model, epsilon, noise_weight)
 
     def achieved(gamma: float):
         K = _sb10dd(P, gamma)
@@ -129,7 +136,8 @@ def synthesize(model: LinearModel, epsilon: float, gamma_max: float = 1e8,
             best, hi = got, min(got[1], mid)
     K, gamma = best
     return HinfDesign(K, float(gamma), float(epsilon), time.perf_counter() - t0,
-                      {"sb10dd_calls": calls, "gamma_lower": float(lo), "plant_states": model.A.shape[0]})
+                      {"sb10dd_calls": calls, "gamma_lower": float(lo), "plant_states": model.A.shape[0],
+                       "noise_weight": float(noise_weight)})
 
 
 def closed_loop(plant: control.StateSpace, K: control.StateSpace) -> control.StateSpace:
