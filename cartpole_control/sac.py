@@ -20,6 +20,7 @@ import numpy as np
 from .z_history import HISTORY, ForceHistory, ZHistory
 
 POLICY_DIR = os.path.join(os.path.dirname(__file__), "policies")
+DEFAULT_FORCES = 10  # K: the shipped policies read the last 10 forces beside the z history (README, SAC)
 
 
 def policy_path(sensor: str, fixation_m: float) -> str:
@@ -49,6 +50,9 @@ def force_history_length(observation_space) -> int:
 def observation_name(forces: int) -> str:
     """"z" for the z history alone, "z+uK" with the last K forces."""
     return "z" if forces == 0 else f"z+u{forces}"
+
+
+DEFAULT_OBSERVATION = observation_name(DEFAULT_FORCES)
 
 
 class SacController:

@@ -2,8 +2,11 @@
 
 Parameters: ``policy_path`` (an SB3 .zip from scripts/train_sac.py), or ``sensor`` and
 ``fixation`` to pick the shipped one (cartpole_control/policies/sac_<sensor>_l0_<l0>.zip);
-``force_limit`` [N]. The history is cleared at every episode start; actions are the policy's
-mean (deterministic evaluation). A missing or incompatible policy exits with code 2.
+``force_limit`` [N]; ``observation``: what the policy must read, "z+u10" (the shipped
+policies: the z history and the last 10 forces the node sent) or "z" (the z history alone,
+Appendix F; ablation policies), and a policy trained on another observation is refused. The
+histories are cleared at every episode start; actions are the policy's mean (deterministic
+evaluation). A missing or incompatible policy exits with code 2.
 """
 import sys
 
@@ -12,7 +15,7 @@ import torch
 from cartpole_sim.model import check_fixation
 
 from .controller_node import run
-from .sac import SacController, policy_path
+from .sac import DEFAULT_OBSERVATION, SacController, policy_path
 
 
 def make(node) -> SacController:
@@ -20,11 +23,12 @@ def make(node) -> SacController:
     node.declare_parameter("sensor", "true")
     node.declare_parameter("fixation", 1.0)
     node.declare_parameter("force_limit", 10.0)
+    node.declare_parameter("observation", DEFAULT_OBSERVATION)
     g = lambda name: node.get_parameter(name).value  # noqa: E731
     sensor = "true" if g("sensor") is True else str(g("sensor"))
     torch.set_num_threads(1)
     return SacController.load(g("policy_path") or policy_path(sensor, check_fixation(g("fixation"))),
-                              g("force_limit"))
+                              g("force_limit"), observation=str(g("observation")))
 
 
 def main(args=None) -> int:

@@ -15,6 +15,9 @@ epsilon (the control-effort weight) is chosen as in the paper, by cross-validati
 and then kept for every fixation: with --epsilon auto, per sensor, the value of --epsilon-grid
 with the best mean reward, averaged over the --methods' models of l0 = 1.0 data (written to
 controllers/epsilon.json). The paper's values were 5e-3 (true z) and 1e-6 (depth, RGB).
+With --noise-weight auto the output-noise weight nu (hinf_synthesis.py; Appendix C's is 1) is
+cross-validated jointly with epsilon over --epsilon-grid x --noise-weight-grid, the same way:
+what a perception's error costs the loop is measured in the sim with that perception.
 
 Examples:
   python scripts/synthesize.py --fixations 1.0 --sensors true
@@ -39,6 +42,7 @@ from cartpole_control.hinf_synthesis import PAPER_EPSILON  # noqa: E402
 from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
 
 EPSILON_GRID = (1e-6, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+NOISE_WEIGHT_GRID = (1.0, 10.0, 100.0)
 
 
 def cell_bags(root: str, sensor: str, fixation: float) -> str:
@@ -52,35 +56,39 @@ def load(root, sensor, fixation, cache={}):
     return cache[key]
 
 
-def design_or_none(model, eps, fixation):
+def design_or_none(model, eps, fixation, nu=1.0):
     try:
-        return design(model, eps, fixation)
+        return design(model, eps, fixation, noise_weight=nu)
     except RuntimeError:  # no stabilizing controller for this model and epsilon
         return None, None
 
 
-def choose_epsilon(root, sensor, methods, samples, grid, seed, episodes) -> tuple[float, list]:
+def choose_weights(root, sensor, methods, samples, eps_grid, nu_grid, seed, episodes) -> tuple[float, float, list]:
+    """(eps, nu, scores): the pair of best mean reward at l0 = 1.0, averaged over the methods."""
     trajs = load(root, sensor, 1.0)
     budget = min(samples, total_samples(trajs))
     models = [identify(trajs, m, 1.0, budget, seed) for m in methods]
     scores = []
-    for eps in tqdm(grid, desc=f"epsilon {sensor}", leave=False):
+    pairs = [(e, n) for e in eps_grid for n in nu_grid]
+    for eps, nu in tqdm(pairs, desc=f"epsilon x nu {sensor}", leave=False):
         per = {}
         for m, model in zip(methods, models):
-            d, rec = design_or_none(model, eps, 1.0)
+            d, rec = design_or_none(model, eps, 1.0, nu)
             per[m] = score(d.K, 1.0, sensor, episodes)["mean_reward"] if d is not None and rec["stable_with_true"] else 0.0
-        scores.append({"epsilon": eps, "mean_reward": float(np.mean(list(per.values()))), "per_method": per})
+        scores.append({"epsilon": eps, "noise_weight": nu, "mean_reward": float(np.mean(list(per.values()))),
+                       "per_method": per})
     best = max(scores, key=lambda s: s["mean_reward"])
-    return best["epsilon"], scores
+    return best["epsilon"], best["noise_weight"], scores
 
 
-def ship_cell(root, sensor, fixation, method, samples, datasets, epsilon, seed, out_dir, command, episodes):
+def ship_cell(root, sensor, fixation, method, samples, datasets, epsilon, seed, out_dir, command, episodes,
+              nu=1.0):
     trajs = load(root, sensor, fixation)
     budget = min(samples, total_samples(trajs))
     runs = []
     for k in range(datasets):
         model = identify(trajs, method, fixation, budget, seed + k)
-        d, rec = design_or_none(model, epsilon, fixation)
+        d, rec = design_or_none(model, epsilon, fixation, nu)
         if d is None:
             runs.append((-1.0, k, None, None, model))
             continue
@@ -117,6 +125,10 @@ def main(argv=None) -> int:
     ap.add_argument("--datasets", type=int, default=7, help="random datasets; the median one ships")
     ap.add_argument("--epsilon", default="auto", help="'auto', 'paper' or a number")
     ap.add_argument("--epsilon-grid", type=float, nargs="+", default=list(EPSILON_GRID))
+    ap.add_argument("--noise-weight", default="1",
+                    help="output-noise weight nu: a number (Appendix C: 1) or 'auto' (cross-validated "
+                         "with epsilon at l0 = 1.0; needs --epsilon auto)")
+    ap.add_argument("--noise-weight-grid", type=float, nargs="+", default=list(NOISE_WEIGHT_GRID))
     ap.add_argument("--eval-episodes", type=int, default=20, help="episodes scoring each controller")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
@@ -124,6 +136,14 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.samples < 100 or a.datasets < 1:
         ap.error("--samples must be >= 100 and --datasets >= 1")
+    if a.noise_weight == "auto" and a.epsilon != "auto":
+        ap.error("--noise-weight auto is cross-validated with epsilon: give --epsilon auto too")
+    if a.noise_weight != "auto":
+        try:
+            if not float(a.noise_weight) > 0:
+                raise ValueError
+        except ValueError:
+            ap.error(f"--noise-weight must be 'auto' or a positive number, got {a.noise_weight!r}")
     command = " ".join(["python", "scripts/synthesize.py"] + (argv if argv is not None else sys.argv[1:]))
     os.makedirs(a.out, exist_ok=True)
     eps_path = os.path.join(a.out, "epsilon.json")
@@ -134,17 +154,21 @@ def main(argv=None) -> int:
             if not os.path.isdir(cell_bags(a.bags_root, sensor, f)):
                 ap.error(f"no recorded data for {sensor} l0={f}: run python scripts/collect_sysid.py "
                          f"--fixations {f:g} --sensors {sensor}")
+        nu = 1.0 if a.noise_weight == "auto" else float(a.noise_weight)
         if a.epsilon == "auto":
             if sensor not in chosen:
-                eps, scores = choose_epsilon(a.bags_root, sensor, a.methods, a.samples, a.epsilon_grid,
-                                             a.seed, a.eval_episodes)
-                chosen[sensor] = {"epsilon": eps, "scores": scores, "methods": a.methods,
+                nu_grid = a.noise_weight_grid if a.noise_weight == "auto" else [nu]
+                eps, nu_best, scores = choose_weights(a.bags_root, sensor, a.methods, a.samples, a.epsilon_grid,
+                                                      nu_grid, a.seed, a.eval_episodes)
+                chosen[sensor] = {"epsilon": eps, "noise_weight": nu_best, "scores": scores, "methods": a.methods,
                                   "criterion": f"best mean reward over {a.eval_episodes} episodes, "
                                                f"averaged over the methods' models of l0 = 1.0 data",
                                   "command": command}
                 with open(eps_path, "w") as fh:
                     json.dump(chosen, fh, indent=1)
             eps = chosen[sensor]["epsilon"]
+            if a.noise_weight == "auto":
+                nu = chosen[sensor].get("noise_weight", 1.0)
         elif a.epsilon == "paper":
             eps = PAPER_EPSILON[sensor]
         else:
@@ -152,13 +176,13 @@ def main(argv=None) -> int:
         for f in a.fixations:
             for method in a.methods:
                 path, rec = ship_cell(a.bags_root, sensor, f, method, a.samples, a.datasets, eps,
-                                      a.seed, a.out, command, a.eval_episodes)
-                print(f"{method:9s} {sensor:5s} l0={f:.2f} eps={eps:g}: gamma {rec['gamma']:.1f}  "
+                                      a.seed, a.out, command, a.eval_episodes, nu)
+                print(f"{method:9s} {sensor:5s} l0={f:.2f} eps={eps:g} nu={nu:g}: gamma {rec['gamma']:.1f}  "
                       f"||T|| {rec['hinf_T']:.3f} (bound {rec['bound']:.3f})  reward "
                       f"{rec['score']['mean_reward']:.0f} (datasets' median {rec['mean_reward_quartiles'][1]:.0f})"
                       f"  max angle {rec['max_angle_deg']:.2f} deg  -> {os.path.relpath(path, ROOT)}", file=sys.stderr)
                 results.append({**{k: rec[k] for k in ("fixation", "sensor", "method", "samples", "epsilon",
-                                                       "gamma", "hinf_T", "bound", "max_angle_deg")},
+                                                       "noise_weight", "gamma", "hinf_T", "bound", "max_angle_deg")},
                                 "mean_reward": rec["score"]["mean_reward"]})
     print(json.dumps(results))
     return 0

@@ -44,14 +44,12 @@ from stable_baselines3 import SAC  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from cartpole_control.sac import SacController, observation_name, policy_path  # noqa: E402
+from cartpole_control.sac import DEFAULT_FORCES, SacController, observation_name, policy_path  # noqa: E402
 from cartpole_control.sac_networks import ALPHA, APPENDIX_F, NET_ARCH, make_sac  # noqa: E402
 from cartpole_control.rollout import evaluate  # noqa: E402
 from cartpole_control.z_features import ORDER, feature_scales  # noqa: E402
 from cartpole_control.z_history_env import WithState, ZHistoryEnv, random_force_histories  # noqa: E402
 from cartpole_sim.model import POLE_MODELS, CartpoleParams  # noqa: E402
-
-DEFAULT_FORCES = 0  # forces in the actor's observation by default (0: the z history alone)
 
 
 class Progress(BaseCallback):

@@ -1,13 +1,14 @@
 """SAC: the z-history env and observation, a tiny training run, the controller's checks."""
 import os
+import re
 
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 from cartpole_control.rollout import env_episodes
-from cartpole_control.sac import SacController, policy_path
-from cartpole_control.z_history import ZHistory
+from cartpole_control.sac import DEFAULT_OBSERVATION, SacController, policy_path
+from cartpole_control.z_history import ForceHistory, ZHistory
 from cartpole_control.z_history_env import ZHistoryEnv
 
 
@@ -31,6 +32,81 @@ def test_env_passes_the_checker_and_observes_true_z():
     obs2, r, term, trunc, _ = env.step([0.0])
     assert obs2[-2] == pytest.approx(obs[-1]) and r in (0.0, 1.0)
     env.close()
+
+
+def test_force_history_starts_at_zero_and_shifts_newest_last():
+    f = ForceHistory(3)
+    assert f.buf.tolist() == [0.0, 0.0, 0.0]
+    f.push(0.5)
+    assert f.push(-1.0).tolist() == [0.0, 0.5, -1.0]
+    f.clear()
+    assert f.buf.tolist() == [0.0, 0.0, 0.0]
+
+
+def test_env_with_forces_observes_the_actions_that_led_to_the_frame():
+    """forces=K: {"z": history, "u": the last K actions (force / limit)}, zeros after a reset;
+    the training env adds the state for the critics and keeps both entries."""
+    from cartpole_control.z_history_env import WithState, newest_z
+
+    env = ZHistoryEnv("true", 0.9, forces=4)
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=5)
+    assert obs["z"].shape == (200,) and obs["u"].tolist() == [0.0] * 4
+    for a in (0.25, -0.5, 2.0):  # 2.0 is clipped to the limit, as the sim clamps the force
+        obs, *_ = env.step([a])
+    assert obs["u"].tolist() == [0.0, 0.25, -0.5, 1.0]
+    assert newest_z(obs) == pytest.approx(env.sim.state[0] + 0.9 * np.sin(env.sim.state[2]), abs=1e-6)
+    obs, _ = env.reset()
+    assert obs["u"].tolist() == [0.0] * 4
+    wrapped = WithState(env)
+    obs, _ = wrapped.reset(seed=1)
+    assert set(obs) == {"z", "u", "state"} and obs["u"].shape == (4,)
+    env.close()
+
+
+def test_controller_keeps_the_forces_it_sent_and_refuses_another_observation(tmp_path):
+    """A z+u policy: act() appends each returned force / limit to the history the actor reads,
+    reset() clears it; load(observation=...) refuses a policy that reads something else,
+    naming both and the training flag."""
+    from cartpole_control.sac_networks import make_sac
+    from cartpole_control.z_history_env import WithState
+
+    env = ZHistoryEnv("true", 1.0, forces=3)
+    make_sac(WithState(env), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "u3.zip")
+    env.close()
+    ctrl = SacController.load(str(tmp_path / "u3.zip"), observation="z+u3")
+    assert ctrl.observation == "z+u3"
+    sent = [ctrl.act(1.0 + 1e-4 * k) for k in range(3)]
+    assert ctrl.forces.buf.tolist() == pytest.approx([u / 10.0 for u in sent])
+    ctrl.reset()
+    assert ctrl.forces.buf.tolist() == [0.0] * 3
+    with pytest.raises(ValueError, match=r"trained on the observation 'z\+u3', not 'z'.*--forces"):
+        SacController.load(str(tmp_path / "u3.zip"), observation="z")
+    zenv = ZHistoryEnv("true", 1.0)
+    make_sac(WithState(zenv), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "z.zip")
+    zenv.close()
+    assert SacController.load(str(tmp_path / "z.zip")).observation == "z"
+    with pytest.raises(ValueError, match=re.escape(f"observation 'z', not '{DEFAULT_OBSERVATION}'")):
+        SacController.load(str(tmp_path / "z.zip"), observation=DEFAULT_OBSERVATION)
+
+
+def test_sac_node_refuses_a_policy_of_another_observation_at_start(tmp_path, domain_id):
+    """The node (as a real process) requires the shipped observation by default: a policy on
+    the z history alone exits 2 with the message; with observation:=z it is accepted."""
+    import subprocess
+    import sys
+
+    from cartpole_control.sac_networks import make_sac
+    from cartpole_control.z_history_env import WithState
+    from cartpole_sim.graph import ROOT, graph_env
+
+    zenv = ZHistoryEnv("true", 1.0)
+    make_sac(WithState(zenv), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "z.zip")
+    zenv.close()
+    cmd = [sys.executable, "-m", "cartpole_control.sac_node", "--ros-args", "-p", f"policy_path:={tmp_path / 'z.zip'}"]
+    p = subprocess.run(cmd, env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert f"trained on the observation 'z', not '{DEFAULT_OBSERVATION}'" in p.stderr, p.stderr
 
 
 class RandomForces:
