@@ -211,14 +211,15 @@ def test_run_graph_refuses_bad_arguments():
     assert p.returncode == 2 and "fixation" in p.stderr
 
 
-@pytest.mark.parametrize("controller", ["hinf", "sac"])
-def test_shipped_controller_node_balances_in_the_graph_at_l0_1_on_true_z(controller, domain_id):
-    """The shipped H-infinity controller and the shipped SAC policy for l0 = 1.0, true z, each
-    in its node as a real process in the lockstep graph, from the paper's initial states
-    (U[-0.05, 0.05]^4; seed 7, which SAC never trained on)."""
+@pytest.mark.parametrize("controller, fixation", [("hinf", 1.0), ("sac", 1.0), ("sac", 0.9)])
+def test_shipped_controller_node_balances_in_the_graph_on_true_z(controller, fixation, domain_id):
+    """The shipped H-infinity controller for l0 = 1.0 and the shipped SAC policies for
+    l0 = 1.0 and 0.9 (z history and the last forces), true z, each in its node as a real
+    process in the lockstep graph, from the paper's initial states (U[-0.05, 0.05]^4; seed 7,
+    which SAC never trained on)."""
     from cartpole_sim.graph import GraphSpec, run_graph
 
-    res = run_graph(GraphSpec(controller=controller, sensor="true", fixation=1.0, episodes=10, seed=7,
+    res = run_graph(GraphSpec(controller=controller, sensor="true", fixation=fixation, episodes=10, seed=7,
                               domain_id=domain_id), timeout_s=240)
     assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
     assert res["success_rate"] >= 0.8, res
