@@ -14,7 +14,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    package_data={"cartpole_sim": ["fastdds.xml"], "cartpole_perception": ["models/*.pt", "models/*.json"],
+    package_data={"cartpole_sim": ["fastdds.xml", "foxglove_layout.json"], "cartpole_perception": ["models/*.pt", "models/*.json"],
                   "cartpole_control": ["controllers/*.json", "policies/*.zip", "policies/*.json"]},
     install_requires=["setuptools"],
     zip_safe=False,
@@ -32,6 +32,7 @@ setup(
             "excitation_controller = cartpole_control.excitation_node:main",
             "sac_controller = cartpole_control.sac_node:main",
             "recorder = cartpole_sim.bags.recorder_node:main",
+            "live_view = cartpole_sim.live_view_node:main",
         ],
     },
 )

@@ -77,6 +77,18 @@ HANDSHAKE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 EPISODE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+# The live view (live_view_node.py) reads the graph with best effort and a short history: a
+# best-effort reader never sends acks, so a reliable writer never waits for it or resends to
+# it, and what it cannot take in time is overwritten in its own history (counted as missed).
+LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+# Foxglove channels the live view derives (served over its WebSocket only, not ROS topics).
+LIVE_NS = f"{NS}/live"
+LIVE_Z_TRUE_CHANNEL = f"{LIVE_NS}/z_true"  # geometry_msgs/PointStamped, point.x = h + l0 sin(theta)
+LIVE_Z_ERROR_CHANNEL = f"{LIVE_NS}/z_error"  # geometry_msgs/PointStamped, point.x = z_hat - z
+LIVE_EVENTS_CHANNEL = f"{LIVE_NS}/events"  # foxglove.Log (JSON): episode starts and ends
+LIVE_STATS_CHANNEL = f"{LIVE_NS}/stats"  # JSON: the live view's counters, once a second
 
 
 def to_stamp(stamp_msg, ns: int):

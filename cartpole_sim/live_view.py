@@ -1,0 +1,459 @@
+"""Live view of the running graph over the Foxglove WebSocket protocol: the plain part (no ROS).
+
+``LiveView`` takes every message as the serialized CDR bytes DDS delivered (raw subscriptions,
+as the recorder takes them) and logs it unchanged on a Foxglove channel of the same topic with
+the type's ``ros2msg`` schema (cartpole_sim/bags/msgdefs.py, the definitions the bags embed)
+and ``cdr`` encoding, so Foxglove decodes sensor_msgs/Image, CameraInfo, JointState,
+geometry_msgs/PointStamped and WrenchStamped natively. Beside them it derives:
+
+- ``/cartpole/live/z_true`` (geometry_msgs/PointStamped, cdr): point.x = h + l0 sin(theta) from
+  each joint state, header stamped with the frame's stamp: the true z that
+  ``/cartpole/fixation`` (z-hat, the same type) estimates, so one plot of ``.point.x`` shows both;
+- ``/cartpole/live/z_error`` (PointStamped): point.x = z-hat - z for each fixation, matched to
+  its frame by stamp (the perception error);
+- ``/cartpole/live/events`` (foxglove.Log, JSON): each episode start and end as a line of text;
+- ``/cartpole/live/stats`` (JSON, once a second): the counters below.
+
+Drop policy (nothing here can make the sim wait):
+
+1. DDS: the node reads best effort with keep_last 5 (``protocol.LIVE_QOS``), so a reliable
+   writer never waits for it nor resends to it; a message it takes too late is overwritten in
+   its own history. ``received`` counts what arrived; the launcher compares it with what the
+   sim published (``live_missed`` in the run's summary).
+2. Images and camera info are forwarded at most ``image_rate_hz`` per topic (default 30 Hz,
+   0 = every frame): a screen shows no more, and a lockstep run publishes hundreds a second.
+   The rest are counted in ``throttled``. Everything else is forwarded every message.
+3. Per client, the Foxglove SDK queues outgoing messages in a bounded outbox
+   (``message_backlog_size``, default 1024); when a slow client lets it fill, the oldest queued
+   message is dropped for that client only and logging never blocks. The SDK does not count
+   these drops; it logs "outbox for client ... full" at most every 30 s, which the node counts
+   (``slow_client_warnings``). A client that disconnects costs nothing further.
+
+Nothing is decoded or logged for a channel no client subscribes to, beyond counting it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import socket
+import struct
+import sys
+import time
+from collections import OrderedDict
+from typing import Callable, Protocol
+
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
+
+from . import protocol as proto
+from .bags import msgdefs
+from .fixation import fixation_depth
+
+DEFAULT_PORT = 8765
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_IMAGE_RATE_HZ = 30.0
+# What the live view serves by default: every topic of the graph but the clock and the
+# handshake acks (protocol noise to a viewer).
+DEFAULT_TOPICS = tuple(t for t in proto.TOPIC_TYPES if t not in (proto.CLOCK_TOPIC, proto.EPISODE_ACK_TOPIC))
+RATE_CAPPED = (proto.DEPTH_TOPIC, proto.COLOR_TOPIC, proto.CAMERA_INFO_TOPIC)
+POINT_STAMPED = "geometry_msgs/msg/PointStamped"
+LAYOUT_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "foxglove_layout.json")
+SCRIPT_Z_TRUE = "/foxglove_script/z_true"  # the layout's user scripts (for bags)
+SCRIPT_Z_ERROR = "/foxglove_script/z_error"
+Z_HISTORY = 256  # frames whose true z is kept to match a later fixation
+
+# foxglove.Log in its JSON encoding (https://docs.foxglove.dev/docs/sdk/schemas/log); the Log
+# panel reads it.
+LOG_SCHEMA = {
+    "title": "foxglove.Log", "type": "object",
+    "properties": {
+        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+        "message": {"type": "string"}, "name": {"type": "string"},
+        "file": {"type": "string"}, "line": {"type": "integer"},
+    },
+}
+LOG_INFO, LOG_WARNING = 2, 3
+STATS_SCHEMA = {"title": "cartpole.LiveViewStats", "type": "object"}
+
+
+class Channel(Protocol):
+    """What LiveView needs of a Foxglove channel (foxglove.Channel has it)."""
+
+    def log(self, msg: bytes, *, log_time: int | None = None) -> None: ...
+
+    def has_sinks(self) -> bool: ...
+
+
+# make_channel(topic, schema_name, schema_encoding, schema_data, message_encoding) -> Channel
+ChannelFactory = Callable[[str, str, str, bytes, str], Channel]
+
+
+class PortInUse(ValueError):
+    """The live view's port is taken (the node exits with code 2 and this message)."""
+
+
+def check_port_free(port: int, host: str = DEFAULT_HOST) -> None:
+    """Raise PortInUse if a server could not listen on host:port now (port 0 always passes).
+
+    Binds with SO_REUSEADDR, as the SDK's listener does, so a port held only by closed
+    connections (TIME_WAIT) passes and one with a live listener fails."""
+    if not 0 <= int(port) <= 65535:
+        raise ValueError(f"live view port must be in [0, 65535], got {port}")
+    if port == 0:
+        return
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, int(port)))
+        except OSError as e:
+            raise PortInUse(port_in_use_message(port, host, e)) from None
+
+
+def port_in_use_message(port: int, host: str, error) -> str:
+    return (f"cannot serve the live view on ws://{host}:{port}: port {port} is in use ({error}); "
+            f"another live view or Foxglove bridge may hold it: stop it or choose another port "
+            f"(run_graph.py --live-port N, or -p port:=N)")
+
+
+def encode_point_stamped(stamp_ns: int, frame_id: str, x: float, y: float = 0.0, z: float = 0.0) -> bytes:
+    """geometry_msgs/msg/PointStamped as little-endian CDR (what rclpy's serialize_message
+    writes): encapsulation header, int32 sec, uint32 nanosec, string frame_id, pad to 8, 3 x float64."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    name = frame_id.encode() + b"\0"
+    body = struct.pack("<iII", sec, nsec, len(name)) + name
+    body += b"\0" * (-len(body) % 8)
+    return b"\x00\x01\x00\x00" + body + struct.pack("<ddd", x, y, z)
+
+
+def stamp_of(header) -> int:
+    return proto.stamp_ns(header.stamp)
+
+
+class LiveView:
+    """Forward the graph's serialized messages to Foxglove channels and derive z, z error and
+    events (see the module's docstring). ``on_message(topic, data)`` for every message DDS
+    delivers; ``stats()`` the counters; ``publish_stats()`` once a second."""
+
+    def __init__(self, make_channel: ChannelFactory, fixation_m: float, topics=DEFAULT_TOPICS,
+                 image_rate_hz: float = DEFAULT_IMAGE_RATE_HZ, time_ns: Callable[[], int] = time.time_ns,
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
+        if not 0.0 < fixation_m <= 1.0:
+            raise ValueError(f"fixation l0 must be in (0, 1] m, got {fixation_m}")
+        if not image_rate_hz >= 0.0:
+            raise ValueError(f"image_rate_hz must be >= 0 (0: every frame), got {image_rate_hz}")
+        unknown = [t for t in topics if t not in proto.TOPIC_TYPES]
+        if unknown:
+            raise ValueError(f"unknown topics {unknown}; the graph's topics are {list(proto.TOPIC_TYPES)}")
+        self.fixation_m = float(fixation_m)
+        self.topics = list(topics)
+        self.min_interval_s = 1.0 / image_rate_hz if image_rate_hz > 0 else 0.0
+        self.time_ns, self.monotonic = time_ns, monotonic
+        self.channels: dict[str, Channel] = {}
+        for topic in self.topics:
+            t = proto.TOPIC_TYPES[topic]
+            self.channels[topic] = make_channel(topic, t, "ros2msg", msgdefs.ros2msg_schema(t).encode(), "cdr")
+        point = msgdefs.ros2msg_schema(POINT_STAMPED).encode()
+        self.z_true = make_channel(proto.LIVE_Z_TRUE_CHANNEL, POINT_STAMPED, "ros2msg", point, "cdr")
+        self.z_error = make_channel(proto.LIVE_Z_ERROR_CHANNEL, POINT_STAMPED, "ros2msg", point, "cdr")
+        self.events = make_channel(proto.LIVE_EVENTS_CHANNEL, "foxglove.Log", "jsonschema",
+                                   json.dumps(LOG_SCHEMA).encode(), "json")
+        self.stats_channel = make_channel(proto.LIVE_STATS_CHANNEL, STATS_SCHEMA["title"], "jsonschema",
+                                          json.dumps(STATS_SCHEMA).encode(), "json")
+        factory = DecoderFactory()
+        self._decoders = {}
+        for i, t in enumerate(sorted(set(proto.TOPIC_TYPES.values())), start=1):
+            self._decoders[t] = factory.decoder_for(
+                "cdr", Schema(id=i, name=t, encoding="ros2msg", data=msgdefs.ros2msg_schema(t).encode()))
+        self._next_due: dict[str, float] = {}
+        self._z_by_stamp: OrderedDict[int, float] = OrderedDict()  # frames awaiting their fixation
+        self._z_hat_by_stamp: OrderedDict[int, tuple] = OrderedDict()  # fixations awaiting their frame
+        self._events_seen: OrderedDict[tuple, bool] = OrderedDict()
+        self.counts = {name: {t: 0 for t in self.topics} for name in ("received", "forwarded", "throttled",
+                                                                        "undecodable")}
+        self.derived = {"z_true": 0, "z_error": 0, "events": 0}
+        self.clients: dict[int, set[int]] = {}  # client id -> subscribed channel ids
+        self.clients_seen = 0
+        self.clients_peak = 0
+        self.slow_client_warnings = 0
+        self.t_start = monotonic()
+
+    # ---- messages -------------------------------------------------------------------------
+    def decode(self, topic: str, data: bytes):
+        return self._decoders[proto.TOPIC_TYPES[topic]](data)
+
+    def on_message(self, topic: str, data: bytes) -> None:
+        if topic not in self.channels:
+            return
+        self.counts["received"][topic] += 1
+        now_ns = self.time_ns()
+        channel = self.channels[topic]
+        if channel.has_sinks():
+            if topic in RATE_CAPPED and self.min_interval_s:
+                now = self.monotonic()
+                if now < self._next_due.get(topic, 0.0):
+                    self.counts["throttled"][topic] += 1
+                else:
+                    self._next_due[topic] = now + self.min_interval_s
+                    self._forward(topic, channel, data, now_ns)
+            else:
+                self._forward(topic, channel, data, now_ns)
+        try:
+            if topic == proto.JOINT_STATES_TOPIC:
+                self._on_joint_states(data, now_ns)
+            elif topic == proto.FIXATION_TOPIC:
+                self._on_fixation(data, now_ns)
+            elif topic == proto.EPISODE_TOPIC:
+                self._on_episode(data, now_ns)
+        except Exception:  # malformed CDR or fields: the raw message was still forwarded
+            self.counts["undecodable"][topic] += 1
+
+    def _forward(self, topic: str, channel: Channel, data: bytes, now_ns: int) -> None:
+        channel.log(bytes(data), log_time=now_ns)
+        self.counts["forwarded"][topic] += 1
+
+    def _on_joint_states(self, data: bytes, now_ns: int) -> None:
+        if not (self.z_true.has_sinks() or self.z_error.has_sinks()):
+            return
+        msg = self.decode(proto.JOINT_STATES_TOPIC, data)
+        state = proto.state_from_joint_states(msg)
+        z = fixation_depth(state[0], state[2], self.fixation_m)
+        stamp = stamp_of(msg.header)
+        if self.z_true.has_sinks():
+            self.z_true.log(encode_point_stamped(stamp, msg.header.frame_id, z), log_time=now_ns)
+            self.derived["z_true"] += 1
+        pending = self._z_hat_by_stamp.pop(stamp, None)
+        if pending is not None:  # its fixation came first
+            self._log_error(stamp, *pending, z, now_ns)
+        else:
+            _remember(self._z_by_stamp, stamp, z)
+
+    def _on_fixation(self, data: bytes, now_ns: int) -> None:
+        if not self.z_error.has_sinks():
+            return
+        msg = self.decode(proto.FIXATION_TOPIC, data)
+        stamp, z_hat = stamp_of(msg.header), float(msg.point.x)
+        if not math.isfinite(z_hat):
+            return
+        z = self._z_by_stamp.pop(stamp, None)
+        if z is None:  # its frame's joint state not seen yet (or lost): matched when it comes
+            _remember(self._z_hat_by_stamp, stamp, (msg.header.frame_id, z_hat))
+        else:
+            self._log_error(stamp, msg.header.frame_id, z_hat, z, now_ns)
+
+    def _log_error(self, stamp: int, frame_id: str, z_hat: float, z: float, now_ns: int) -> None:
+        self.z_error.log(encode_point_stamped(stamp, frame_id, z_hat - z), log_time=now_ns)
+        self.derived["z_error"] += 1
+
+    def _on_episode(self, data: bytes, now_ns: int) -> None:
+        if not self.events.has_sinks():
+            return
+        event = proto.parse_episode_event(self.decode(proto.EPISODE_TOPIC, data))
+        if event is None or event["kind"] not in (proto.START, proto.END):
+            return
+        key = (event["kind"], event["episode"], event["stamp_ns"])
+        if key in self._events_seen:  # the sim repeats an unacknowledged start
+            return
+        _remember(self._events_seen, key, True)
+        text, level = event_text(event)
+        sec, nsec = divmod(now_ns, 1_000_000_000)
+        self.events.log(json.dumps({"timestamp": {"sec": sec, "nsec": nsec}, "level": level, "message": text,
+                                    "name": "cartpole_sim", "file": "", "line": 0}).encode(), log_time=now_ns)
+        self.derived["events"] += 1
+
+    # ---- clients and counters -------------------------------------------------------------
+    def on_subscribe(self, client_id: int, channel_id: int) -> None:
+        if client_id not in self.clients:
+            self.clients[client_id] = set()
+            self.clients_seen += 1
+        self.clients[client_id].add(channel_id)
+        self.clients_peak = max(self.clients_peak, len(self.clients))
+
+    def on_unsubscribe(self, client_id: int, channel_id: int) -> None:
+        subs = self.clients.get(client_id)
+        if subs is not None:
+            subs.discard(channel_id)
+            if not subs:
+                del self.clients[client_id]
+
+    def stats(self) -> dict:
+        return {**{k: dict(v) for k, v in self.counts.items()}, "derived": dict(self.derived),
+                "clients_now": len(self.clients), "clients_seen": self.clients_seen,
+                "clients_peak": self.clients_peak, "slow_client_warnings": self.slow_client_warnings,
+                "image_rate_hz": 1.0 / self.min_interval_s if self.min_interval_s else 0.0,
+                "uptime_s": self.monotonic() - self.t_start}
+
+    def publish_stats(self) -> None:
+        if self.stats_channel.has_sinks():
+            self.stats_channel.log(json.dumps(self.stats()).encode(), log_time=self.time_ns())
+
+
+def _remember(d: OrderedDict, key, value) -> None:
+    d[key] = value
+    while len(d) > Z_HISTORY:
+        d.popitem(last=False)
+
+
+def event_text(event: dict) -> tuple[str, int]:
+    """A readable line and a foxglove.Log level for an episode start or end event."""
+    t = event["stamp_ns"] / 1e9
+    if event["kind"] == proto.START:
+        return f"episode {event['episode']} start (sim t = {t:.2f} s)", LOG_INFO
+    reason, steps = event.get("reason", "?"), event.get("steps", "?")
+    level = LOG_INFO if reason == "max_steps" else LOG_WARNING
+    return f"episode {event['episode']} end: {reason} after {steps} steps (reward {steps}; sim t = {t:.2f} s)", level
+
+
+def missed(published: dict, received: dict) -> dict:
+    """Per topic, what the sim published and the live view never received (DDS drops)."""
+    return {t: max(0, int(published.get(t, 0)) - int(n)) for t, n in received.items() if t in published}
+
+
+# ---- the layout ------------------------------------------------------------------------------
+Z_TRUE_SCRIPT = """\
+// z = h + l0 sin(theta) from the joint states, for bags (a live view also serves it as
+// /cartpole/live/z_true). l0 is the layout variable l0: set it to the run's fixation height.
+import { Input } from "./types";
+
+type GlobalVariables = { l0?: number };
+type Output = { header: { stamp: { sec: number; nanosec: number }; frame_id: string };
+                point: { x: number; y: number; z: number } };
+
+export const inputs = ["/cartpole/joint_states"];
+export const output = "/foxglove_script/z_true";
+
+export default function script(event: Input<"/cartpole/joint_states">,
+                               globalVars: GlobalVariables): Output | undefined {
+  const m = event.message;
+  const i = m.name.indexOf("cart_slider");
+  const j = m.name.indexOf("pole_hinge");
+  if (i < 0 || j < 0) {
+    return undefined;
+  }
+  const l0 = Number(globalVars?.l0 ?? 1.0);
+  return { header: m.header, point: { x: m.position[i] + l0 * Math.sin(m.position[j]), y: 0, z: 0 } };
+}
+"""
+
+Z_ERROR_SCRIPT = """\
+// z-hat - z for each fixation, matched to its frame's joint state by stamp, for bags (a live
+// view also serves it as /cartpole/live/z_error). l0: the layout variable l0.
+import { Input } from "./types";
+
+type GlobalVariables = { l0?: number };
+type Output = { header: { stamp: { sec: number; nanosec: number }; frame_id: string };
+                point: { x: number; y: number; z: number } };
+
+export const inputs = ["/cartpole/joint_states", "/cartpole/fixation"];
+export const output = "/foxglove_script/z_error";
+
+const zByStamp = new Map<string, number>();
+
+export default function script(event: Input<"/cartpole/joint_states"> | Input<"/cartpole/fixation">,
+                               globalVars: GlobalVariables): Output | undefined {
+  const stamp = event.message.header.stamp;
+  const key = `${stamp.sec}.${stamp.nanosec}`;
+  if (event.topic === "/cartpole/joint_states") {
+    const m = (event as Input<"/cartpole/joint_states">).message;
+    const i = m.name.indexOf("cart_slider");
+    const j = m.name.indexOf("pole_hinge");
+    if (i >= 0 && j >= 0) {
+      const l0 = Number(globalVars?.l0 ?? 1.0);
+      zByStamp.set(key, m.position[i] + l0 * Math.sin(m.position[j]));
+      if (zByStamp.size > 256) {
+        zByStamp.delete(zByStamp.keys().next().value as string);
+      }
+    }
+    return undefined;
+  }
+  const f = (event as Input<"/cartpole/fixation">).message;
+  const z = zByStamp.get(key);
+  if (z === undefined) {
+    return undefined;
+  }
+  return { header: f.header, point: { x: f.point.x - z, y: 0, z: 0 } };
+}
+"""
+
+
+def build_layout(image_topic: str = proto.DEPTH_TOPIC, l0: float = 1.0) -> str:
+    """The shipped Foxglove layout (cartpole_sim/foxglove_layout.json), as JSON text.
+
+    Left: the camera image above the episode events. Right: z-hat, z and force; the
+    perception error; the raw episode events; the l0 slider the user scripts read."""
+    import foxglove.layouts as fl
+
+    z_plot = fl.PlotPanel(title="z-hat, z [m] and force [N]", config=fl.PlotConfig(
+        paths=[
+            fl.PlotSeries(value=f"{proto.FIXATION_TOPIC}.point.x", label="z-hat (perception)", color="#1f77b4"),
+            fl.PlotSeries(value=f"{proto.LIVE_Z_TRUE_CHANNEL}.point.x", label="z true (live view)",
+                          color="#2ca02c"),
+            fl.PlotSeries(value=f"{SCRIPT_Z_TRUE}.point.x", label="z true (script: bags)", color="#98df8a",
+                          line_style="dashed"),
+            fl.PlotSeries(value=f"{proto.FORCE_TOPIC}.wrench.force.x", label="force [N]", color="#d62728",
+                          y_axis_id="force", line_interpolation="step"),
+        ],
+        secondary_axes=[fl.PlotSecondaryAxis(id="force", label="force [N]", min=-10.0, max=10.0)],
+        y_axis_label="z [m]", show_legend=True, legend_display="top", time_window_mode="automatic"))
+    err_plot = fl.PlotPanel(title="perception error z-hat - z [m]", config=fl.PlotConfig(
+        paths=[
+            fl.PlotSeries(value=f"{proto.LIVE_Z_ERROR_CHANNEL}.point.x", label="z-hat - z (live view)",
+                          color="#9467bd"),
+            fl.PlotSeries(value=f"{SCRIPT_Z_ERROR}.point.x", label="z-hat - z (script: bags)", color="#c5b0d5",
+                          line_style="dashed"),
+        ],
+        y_axis_label="error [m]", show_legend=True, legend_display="top", time_window_mode="automatic"))
+    image = fl.ImagePanel(title="camera", config=fl.ImageConfig(image_mode=fl.ImageModeConfig(
+        image_topic=image_topic, calibration_topic=proto.CAMERA_INFO_TOPIC,
+        color_mode="colormap", color_map="turbo", min_value=1.9, max_value=3.1)))
+    log = fl.LogPanel(title="episode events (live view)", config=fl.LogConfig(
+        topic_to_render=proto.LIVE_EVENTS_CHANNEL, show_level=True, show_time=True, show_name=False))
+    raw = fl.RawMessagesPanel(title="episode events (/cartpole/episode)", config=fl.RawMessagesConfig(
+        topic_path=f"{proto.EPISODE_TOPIC}.status[0]", expansion="all"))
+    slider = fl.VariableSliderPanel(title="l0 [m] (the scripts' fixation height)", config=fl.VariableSliderConfig(
+        global_variable_name="l0", slider_props=fl.VariableSliderProps(min=0.1, max=1.0, step=0.1)))
+    layout = fl.Layout(
+        variables={"l0": float(l0)},
+        user_scripts={"z_true": fl.UserScript(name="z true from joint states", source_code=Z_TRUE_SCRIPT),
+                      "z_error": fl.UserScript(name="z-hat - z from joint states", source_code=Z_ERROR_SCRIPT)},
+        content=fl.SplitContainer(direction="row", items=[
+            fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=[
+                fl.SplitItem(proportion=3, content=image),
+                fl.SplitItem(proportion=2, content=log),
+            ])),
+            fl.SplitItem(proportion=2, content=fl.SplitContainer(direction="column", items=[
+                fl.SplitItem(proportion=3, content=z_plot),
+                fl.SplitItem(proportion=2, content=err_plot),
+                fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="row", items=[
+                    fl.SplitItem(proportion=2, content=raw),
+                    fl.SplitItem(proportion=1, content=slider),
+                ])),
+            ])),
+        ]))
+    return json.dumps(json.loads(layout.to_json()), indent=1) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        description="Write the Foxglove layout the package ships (the live view's and the bags' view).")
+    ap.add_argument("--write-layout", nargs="?", const=LAYOUT_PATH, default=None, metavar="PATH",
+                    help=f"write the layout JSON to PATH (default {LAYOUT_PATH})")
+    ap.add_argument("--image", choices=("depth", "rgb"), default="depth", help="the image panel's topic")
+    ap.add_argument("--l0", type=float, default=1.0, help="the layout variable l0 the user scripts read")
+    a = ap.parse_args(argv)
+    if not 0.0 < a.l0 <= 1.0:
+        ap.error(f"--l0 must be in (0, 1], got {a.l0}")
+    text = build_layout(proto.DEPTH_TOPIC if a.image == "depth" else proto.COLOR_TOPIC, a.l0)
+    if a.write_layout is None:
+        sys.stdout.write(text)
+    else:
+        with open(a.write_layout, "w") as f:
+            f.write(text)
+        print(f"wrote {a.write_layout}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""Live view node: serves the running graph over the Foxglove WebSocket protocol on localhost.
+
+Subscribes to the graph's topics as serialized messages (as the recorder does, but best effort,
+keep_last 5: ``protocol.LIVE_QOS``) and hands them to ``live_view.LiveView``, which logs them
+on Foxglove channels (ros2msg schemas, cdr) of a server the Foxglove SDK runs in this process,
+and derives the true z, the perception error, readable episode events and its own counters
+(see cartpole_sim/live_view.py for the channels and the drop policy). It takes no part in the
+reset protocol and publishes nothing on ROS: the sim never waits for it, and a slow, absent or
+disconnected client costs nothing but that client's dropped messages.
+
+Parameters: ``port`` (8765; 0 = any free port, logged), ``host`` (127.0.0.1), ``fixation`` (l0
+[m], for the true z), ``topics`` (default: every graph topic but /clock and the acks),
+``image_rate_hz`` (30; 0 = every frame), ``backlog`` (messages queued per client before the
+oldest is dropped, 1024), ``stats_path`` (the counters as JSON, written at exit). A port in use
+makes it exit with code 2 and a one-line message at start.
+
+Run alone beside a running graph (same ROS_DOMAIN_ID):
+  python -m cartpole_sim.live_view_node --ros-args -p port:=8765 -p fixation:=1.0
+"""
+from __future__ import annotations
+
+import json
+import logging
+import sys
+
+import foxglove
+from foxglove import Schema
+from rclpy.node import Node
+
+from . import protocol as proto
+from .live_view import (DEFAULT_HOST, DEFAULT_IMAGE_RATE_HZ, DEFAULT_PORT, DEFAULT_TOPICS, LiveView, PortInUse,
+                        check_port_free, port_in_use_message)
+from .bags.recorder_node import _message_class
+from .process import run_node
+
+
+class _SdkLogCounter(logging.Handler):
+    """Counts the Foxglove SDK's log lines about clients: connections and full outboxes (a
+    slow client's dropped messages; the SDK logs that at most every 30 s)."""
+
+    def __init__(self, view: LiveView, logger) -> None:
+        super().__init__(logging.INFO)
+        self.view, self.logger = view, logger
+        self.connections = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = record.getMessage()
+        if "outbox for client" in text:
+            self.view.slow_client_warnings += 1
+            self.logger.warning(f"a client is not keeping up; the SDK drops its oldest messages ({text})",
+                                throttle_duration_sec=5.0)
+        elif text.startswith("Registered client"):
+            self.connections += 1
+            self.logger.info(text)
+        elif text.startswith("Unregistered client") or record.levelno >= logging.WARNING:
+            self.logger.info(text)
+
+
+class _Listener:
+    """foxglove.websocket.ServerListener: who subscribes to what."""
+
+    def __init__(self, view: LiveView) -> None:
+        self.view = view
+
+    def on_subscribe(self, client, channel) -> None:
+        self.view.on_subscribe(client.id, channel.id)
+
+    def on_unsubscribe(self, client, channel) -> None:
+        self.view.on_unsubscribe(client.id, channel.id)
+
+
+class LiveViewNode(Node):
+    def __init__(self) -> None:
+        super().__init__("cartpole_live_view")
+        self.declare_parameter("port", DEFAULT_PORT)
+        self.declare_parameter("host", DEFAULT_HOST)
+        self.declare_parameter("fixation", 1.0)
+        self.declare_parameter("topics", list(DEFAULT_TOPICS))
+        self.declare_parameter("image_rate_hz", DEFAULT_IMAGE_RATE_HZ)
+        self.declare_parameter("backlog", 1024)
+        self.declare_parameter("stats_path", "")
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        port, host, backlog = int(g("port")), str(g("host")), int(g("backlog"))
+        if backlog < 1:
+            raise ValueError(f"parameter backlog must be >= 1, got {backlog}")
+        check_port_free(port, host)  # PortInUse (a ValueError): exit 2 with its message
+
+        def make_channel(topic, schema_name, schema_encoding, schema_data, message_encoding):
+            return foxglove.Channel(topic, schema=Schema(name=schema_name, encoding=schema_encoding,
+                                                         data=schema_data),
+                                    message_encoding=message_encoding)
+
+        self.view = LiveView(make_channel, float(g("fixation")), list(g("topics")), float(g("image_rate_hz")))
+        self.sdk_log = _SdkLogCounter(self.view, self.get_logger())
+        sdk_logger = logging.getLogger("foxglove")
+        sdk_logger.addHandler(self.sdk_log)
+        sdk_logger.setLevel(logging.INFO)
+        sdk_logger.propagate = False
+        foxglove.set_log_level("INFO")
+        try:
+            self.server = foxglove.start_server(name="visual_cartpole live view", host=host, port=port,
+                                                server_listener=_Listener(self.view),
+                                                message_backlog_size=backlog)
+        except RuntimeError as e:  # lost a race for the port since the check
+            raise PortInUse(port_in_use_message(port, host, e)) from None
+        self.port = self.server.port
+        for topic in self.view.topics:
+            cls = _message_class(proto.TOPIC_TYPES[topic])
+            self.create_subscription(cls, topic, self._callback(topic), proto.LIVE_QOS, raw=True)
+        self.create_timer(1.0, self.view.publish_stats)
+        self.get_logger().info(f"serving {len(self.view.topics)} topics on ws://{host}:{self.port} "
+                               f"(Foxglove: Open connection > Foxglove WebSocket); images at most "
+                               f"{self.view.stats()['image_rate_hz']:g} Hz")
+
+    def _callback(self, topic: str):
+        on_message = self.view.on_message
+
+        def callback(data: bytes, *info) -> None:  # EventsExecutor: data only
+            on_message(topic, data)
+        return callback
+
+    def on_exit(self) -> None:
+        stats = {**self.view.stats(), "port": self.port, "connections": self.sdk_log.connections}
+        path = self.get_parameter("stats_path").value
+        if path:
+            with open(path, "w") as f:
+                json.dump(stats, f)
+        self.server.stop()
+        print(f"cartpole_live_view: stopped; received {sum(stats['received'].values())} messages, "
+              f"forwarded {sum(stats['forwarded'].values())}, throttled {sum(stats['throttled'].values())}; "
+              f"{stats['connections']} connection(s), {stats['slow_client_warnings']} slow-client warning(s)",
+              file=sys.stderr)
+
+
+def main(args=None) -> int:
+    return run_node("cartpole_live_view", LiveViewNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
