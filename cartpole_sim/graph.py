@@ -1,7 +1,8 @@
 """Start the cartpole graph as separate OS processes, wait for its episodes, stop it.
 
 One sim node, one perception node (when the controller reads /cartpole/fixation) and one
-controller node, each ``python -m <module> --ros-args -p ...``, on the spec's ROS_DOMAIN_ID with
+controller node (with ``bag``, a recorder; with ``live``, a live view serving the graph to
+Foxglove on ws://127.0.0.1:<live_port>), each ``python -m <module> --ros-args -p ...``, on the spec's ROS_DOMAIN_ID with
 discovery limited to this host. Every child gets SIGTERM when the parent dies (Linux
 PR_SET_PDEATHSIG), so none outlives the launcher, even one killed with SIGKILL.
 """
@@ -19,6 +20,7 @@ import time
 from dataclasses import dataclass, field
 
 from . import protocol as proto
+from .live_view import check_port_free, missed
 
 # controller name -> (module or path to a .py file, input topic kind)
 CONTROLLERS = {
@@ -86,6 +88,12 @@ class GraphSpec:
     bag_chunk_size: int = 1 << 20
     bag_images: bool = True  # False: the bag leaves out camera images and camera info
     images: str | None = None  # none | depth | rgb | both; default: what the sensor needs
+    # Serve the graph live over the Foxglove WebSocket protocol (cartpole_sim/live_view_node.py)
+    # on 127.0.0.1:live_port; images at most live_image_rate_hz (0: every frame). The sim never
+    # waits for it once the episodes run; it only counts among the readers matched at start.
+    live: bool = False
+    live_port: int = 8765
+    live_image_rate_hz: float = 30.0
     sim_params: dict = field(default_factory=dict)  # extra sim node parameters
     controller_params: dict = field(default_factory=dict)
 
@@ -132,6 +140,13 @@ def graph_topics(spec: GraphSpec) -> list[str]:
     return topics
 
 
+def live_topics(spec: GraphSpec) -> list[str]:
+    """The topics a live view of this graph serves: what the graph publishes (every image it
+    renders, whatever bag_images says) but the clock and the handshake acks."""
+    topics = graph_topics(GraphSpec(**{**spec.__dict__, "bag_images": True}))
+    return [t for t in topics if t not in (proto.CLOCK_TOPIC, proto.EPISODE_ACK_TOPIC)]
+
+
 def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     """name -> argv of every process in the graph."""
     if spec.controller not in CONTROLLERS:
@@ -144,26 +159,34 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
            "episodes": int(spec.episodes), "images": graph_images(spec), "seed": int(spec.seed),
            "summary_path": os.path.join(workdir, "summary.json"), **spec.sim_params}
     # the first frame waits until its readers are matched: perception on true z or the oracle
-    # read joint states, perception on images reads the image topic; the recorder reads all
+    # read joint states, perception on images reads the image topic; the recorder reads all, and
+    # so does a live view (counted, so that its match cannot stand in for a node the loop needs)
     reads_joints = input_kind == "joint_states" or spec.sensor == "true"
-    sim.setdefault("joint_state_subscribers", int(reads_joints) + bool(spec.bag))
+    sim.setdefault("joint_state_subscribers", int(reads_joints) + bool(spec.bag) + bool(spec.live))
     for kind, param in (("depth", "depth_subscribers"), ("rgb", "color_subscribers")):
         if kind in IMAGE_KINDS[graph_images(spec)]:
             sim.setdefault(param, int(input_kind == "fixation" and spec.sensor == kind)
-                           + bool(spec.bag and spec.bag_images))
+                           + bool(spec.bag and spec.bag_images) + bool(spec.live))
     cmds = {}
     if spec.bag:
         # Started first; the sim waits for its ack before the first frame.
         sim["recorders"] = 1
         cmds["recorder"] = py + ["cartpole_sim.bags.recorder_node"] + _params(
             {"bag": os.path.abspath(spec.bag), "chunk_size": int(spec.bag_chunk_size)}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
+    if spec.live:
+        # Started before the sim, like the recorder; not a recorder: no acks, no flow control.
+        cmds["live_view"] = py + ["cartpole_sim.live_view_node"] + _params(
+            {"port": int(spec.live_port), "fixation": float(spec.fixation),
+             "image_rate_hz": float(spec.live_image_rate_hz),
+             "stats_path": os.path.join(workdir, "live_stats.json")}) + ["-p", "topics:=" + _yaml_list(live_topics(spec))]
     cmds["sim"] = py + ["cartpole_sim.sim_node"] + _params(sim)
     if input_kind == "fixation":
         # perception takes its input only once every /cartpole/fixation reader has matched
-        # (the controller and, with a bag, the recorder), so no fixation is published unheard
+        # (the controller and, with a bag, the recorder; with live, the live view), so no
+        # fixation is published unheard
         cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(
             {"sensor": spec.sensor, "fixation": float(spec.fixation),
-             "fixation_readers": 1 + bool(spec.bag),
+             "fixation_readers": 1 + bool(spec.bag) + bool(spec.live),
              "stats_path": os.path.join(workdir, "perception_stats.json")})
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
     if spec.controller == "lqr":
@@ -235,12 +258,19 @@ def sweep_orphaned_workdirs(root: str = WORK_ROOT) -> list[str]:
 def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor=None) -> dict:
     """Run the graph to the end of spec.episodes; return the sim's summary.
 
-    The summary gains ``controller_stats`` (resets, answers, races) from the controller and
-    ``perception_stats`` (published, rejected_images, infer_ms_mean) from the perception node. Raises
+    The summary gains ``controller_stats`` (resets, answers, races) from the controller,
+    ``perception_stats`` (published, rejected_images, infer_ms_mean) from the perception node and,
+    with spec.live, ``live_stats`` from the live view (received, forwarded, throttled and
+    ``missed`` per topic, clients). A live port in use raises GraphError before any node starts. Raises
     GraphError naming the node if any process exits early or fails, or on timeout. ``monitor``,
     if given, is called every 50 ms while the graph runs with {node name: pid} (for example to
     sample memory).
     """
+    if spec.live:
+        try:  # a port in use fails here, before any node starts
+            check_port_free(spec.live_port)
+        except ValueError as e:
+            raise GraphError(str(e)) from None
     sweep_orphaned_workdirs()
     os.makedirs(WORK_ROOT, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"{os.getpid()}_", dir=WORK_ROOT) as workdir:
@@ -287,6 +317,13 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
             if summary is not None and os.path.exists(stats_path):
                 with open(stats_path) as f:
                     summary[f"{node}_stats"] = json.load(f)
+        live_path = os.path.join(workdir, "live_stats.json")
+        if summary is not None and os.path.exists(live_path):
+            with open(live_path) as f:
+                live = json.load(f)
+            # what the sim published that never reached the live view (best effort: DDS drops)
+            live["missed"] = missed(summary.get("published", {}), live.get("received", {}))
+            summary["live_stats"] = live
         if interrupted is not None:
             raise GraphInterrupted(interrupted, summary and {**summary, "interrupted": True})
         if summary is None:

@@ -8,11 +8,18 @@ object: episodes, mean_reward, success_rate, steps, steps_per_s, wall_s and the 
 Interrupted (SIGINT, SIGTERM), it stops every node and still prints that line for the episodes
 finished, with "interrupted": true, then exits 130 (SIGINT) or 143 (SIGTERM).
 
+With --live, a live view node serves the running graph over the Foxglove WebSocket protocol on
+ws://localhost:8765 (--live-port): open Foxglove, Open connection > Foxglove WebSocket, that URL,
+and import the layout cartpole_sim/foxglove_layout.json. The sim never waits for it; a slow or
+absent client only loses messages. The JSON line then holds "live" (what it received, forwarded
+and throttled, what DDS dropped before it, clients). A port in use exits 2 before any node starts.
+
 Examples:
   python scripts/run_graph.py --controller lqr --episodes 5
   python scripts/run_graph.py --controller lqr --sensor depth --fixation 0.8 --episodes 3
   python scripts/run_graph.py --controller zero --mode realtime --episodes 10
   python scripts/run_graph.py --controller lqr --sensor depth --episodes 2 --bag bags/depth_run
+  python scripts/run_graph.py --controller hinf --sensor depth --episodes 100 --live
 """
 from __future__ import annotations
 
@@ -25,6 +32,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from cartpole_sim.graph import (CONTROLLERS, GraphError, GraphInterrupted, GraphSpec,  # noqa: E402
                                 raise_on_signals, run_graph)
+from cartpole_sim.live_view import PortInUse, check_port_free  # noqa: E402
 from cartpole_sim.model import POLE_MODELS  # noqa: E402
 
 SENSORS = ("true", "depth", "rgb")
@@ -59,6 +67,14 @@ def main(argv=None) -> int:
     ap.add_argument("--hinf-method", choices=("best", "fullstate", "arxhk", "n4sid"), default=None,
                     help="--controller hinf: the identification method of the shipped controller "
                          "(default best: the cell's best-scoring shipped one, cartpole_control/hinf.py)")
+    ap.add_argument("--live", action="store_true",
+                    help="serve the running graph to Foxglove over WebSocket (ws://localhost:PORT, see "
+                         "--live-port); the sim never waits for it")
+    ap.add_argument("--live-port", type=int, default=8765, metavar="PORT",
+                    help="--live: the WebSocket port on 127.0.0.1 (default 8765); one in use exits 2")
+    ap.add_argument("--live-image-rate", type=float, default=30.0, metavar="HZ",
+                    help="--live: forward camera images at most this often per topic (default 30; 0: "
+                         "every frame); the rest are counted as throttled")
     ap.add_argument("--quiet", action="store_true", help="hide the nodes' log lines")
     a = ap.parse_args(argv)
     if a.episodes < 1:
@@ -67,16 +83,29 @@ def main(argv=None) -> int:
         ap.error(f"--fixation must be in (0, 1], got {a.fixation}")
     if a.hinf_method and a.controller != "hinf":
         ap.error("--hinf-method applies to --controller hinf only")
+    if (a.live_port != 8765 or a.live_image_rate != 30.0) and not a.live:
+        ap.error("--live-port and --live-image-rate apply with --live only")
+    if not 1 <= a.live_port <= 65535:
+        ap.error(f"--live-port must be in [1, 65535], got {a.live_port}")
+    if not a.live_image_rate >= 0:
+        ap.error(f"--live-image-rate must be >= 0, got {a.live_image_rate}")
     domain = a.domain_id if a.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
     if not 0 <= domain <= 232:
         ap.error("--domain-id must be in [0, 232]")
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
                      domain_id=domain, rt_priority=a.rt_priority, bag=a.bag,
-                     images=a.images, bag_chunk_size=a.bag_chunk_size,
+                     images=a.images, bag_chunk_size=a.bag_chunk_size, live=a.live,
+                     live_port=a.live_port, live_image_rate_hz=a.live_image_rate,
                      controller_params={"method": a.hinf_method} if a.hinf_method else {})
     if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
         ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")
+    if a.live:
+        try:
+            check_port_free(a.live_port)
+        except PortInUse as e:
+            print(f"run_graph: {e}", file=sys.stderr)
+            return 2
     raise_on_signals()
     try:
         result = run_graph(spec, timeout_s=a.timeout, log=None if a.quiet else sys.stderr)
@@ -107,6 +136,11 @@ def summary_line(result: dict) -> dict:
         result["rejected_images"] = perception.get("rejected_images")
         result["rejected_joint_states"] = perception.get("rejected_joint_states")
         result["perception_infer_ms"] = perception.get("infer_ms_mean")
+    live = result.pop("live_stats", None)
+    if live is not None:
+        result["live"] = {k: live.get(k) for k in ("port", "received", "forwarded", "throttled", "missed",
+                                                    "derived", "connections", "clients_peak",
+                                                    "slow_client_warnings")}
     return result
 
 
