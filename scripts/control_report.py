@@ -39,6 +39,7 @@ Example:
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -95,9 +96,10 @@ class Cache:
 
 
 def evaluate(cache, trajs, method, fixation, samples, dataset, epsilon, sensors, data_sensor,
-             iterations, trajectories=None):
+             iterations, trajectories=None, nu=1.0):
     """One design (cached): identify, synthesize, check, and the angle for each test sensor."""
     key = f"{method}|{data_sensor}|{fixation:.2f}|{samples}|{trajectories}|{dataset}|{epsilon:g}|{','.join(sensors)}"
+    key += "" if nu == 1.0 else f"|nu{nu:g}"
     row = cache.get(key)
     if row is not None:
         return row
@@ -115,9 +117,9 @@ def evaluate(cache, trajs, method, fixation, samples, dataset, epsilon, sensors,
         cache.put(row)
         return row
     row = {"key": key, "fixation": fixation, "method": method, "data_sensor": data_sensor,
-           "samples": model.provenance["samples"], "dataset": dataset, "epsilon": epsilon}
+           "samples": model.provenance["samples"], "dataset": dataset, "epsilon": epsilon, "noise_weight": nu}
     try:
-        d, rec = design(model, epsilon, fixation)
+        d, rec = design(model, epsilon, fixation, noise_weight=nu)
         row.update({k: rec[k] for k in ("gamma", "hinf_T", "bound", "stable_with_model", "stable_with_true")})
         row["angles"] = {s: (max_angle(d.K, fixation, s, iterations) if rec["stable_with_true"] else 0.0)
                          for s in sensors}
@@ -153,8 +155,8 @@ def ident_rows(trajs, fixation) -> list[str]:
 
 def shipped_table(fixations) -> str:
     """The shipped controllers' records, one row per (sensor, l0, method)."""
-    lines = ["| sensor | l0 | method | epsilon | gamma | ||T||inf (true plant) | bound | reward (validation) "
-             "| max angle [deg] | default |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| sensor | l0 | method | epsilon | nu | gamma | ||T||inf (true plant) | bound | reward (validation) "
+             "| max angle [deg] | default |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for sensor in ("true", "depth", "rgb"):
         for f in fixations:
             best = controller_path(sensor, f, "best")
@@ -165,7 +167,8 @@ def shipped_table(fixations) -> str:
                 with open(path) as fh:
                     r = json.load(fh)
                 t = "unstable" if not r["stable_with_true"] else f"{r['hinf_T']:.2f}"
-                lines.append(f"| {sensor} | {f:.1f} | {m} | {r['epsilon']:g} | {r['gamma']:.0f} | {t} | "
+                lines.append(f"| {sensor} | {f:.1f} | {m} | {r['epsilon']:g} | {r.get('noise_weight', 1.0):g} | "
+                             f"{r['gamma']:.0f} | {t} | "
                              f"{r['bound']:.2f} | {r['score']['mean_reward']:.0f} | {r['max_angle_deg']:.2f} | "
                              f"{'yes' if path == best else ''} |")
     return "\n".join(lines)
@@ -181,14 +184,17 @@ class NoisyZ:
         return float(frame.z_m) + self.sigma_m * float(self.rng.standard_normal())
 
 
-def closed_loop_noise(cache, fixation, sigmas, episodes) -> list[dict]:
-    """Mean reward of the cell's default true-z controller against z noise (cached)."""
-    path = controller_path("true", fixation, "best")
+def closed_loop_noise(cache, fixation, sigmas, episodes, sensor="true") -> list[dict]:
+    """Mean reward of the default controller of the cell (sensor, l0) on true z plus white
+    noise of each sigma (cached): how much perception error it takes before it falls."""
+    path = controller_path(sensor, fixation, "best")
     if not os.path.exists(path):
         return []
     rows = []
     for sigma in sigmas:
-        key = f"closedloop|{os.path.basename(path)}|{sigma:g}|{episodes}"
+        with open(path, "rb") as fh:  # keyed on the file's content: a re-synthesized controller is rerun
+            digest = hashlib.sha1(fh.read()).hexdigest()[:12]
+        key = f"closedloop|{os.path.basename(path)}|{digest}|{sigma:g}|{episodes}"
         row = cache.get(key)
         if row is None:
             sim = Simulation(fixation_m=fixation, seed=EVAL_SEED)
@@ -196,7 +202,7 @@ def closed_loop_noise(cache, fixation, sigmas, episodes) -> list[dict]:
                 res = rollout_evaluate(sim, HinfController.from_file(path), NoisyZ(sigma, EVAL_SEED), episodes)
             finally:
                 sim.close()
-            row = {"key": key, "fixation": fixation, "controller": os.path.basename(path), "sigma_m": sigma,
+            row = {"key": key, "fixation": fixation, "sensor": sensor, "controller": os.path.basename(path), "sigma_m": sigma,
                    "mean_reward": res["mean_reward"], "success_rate": res["success_rate"]}
             cache.put(row)
         rows.append(row)
@@ -296,8 +302,10 @@ def main(argv=None) -> int:
     eps_file = os.path.join(CONTROLLER_DIR, "epsilon.json")
     chosen = json.load(open(eps_file)) if os.path.exists(eps_file) else {}
     eps = {s: chosen.get(s, {}).get("epsilon", PAPER_EPSILON[s]) for s in ("true", "depth", "rgb")}
+    nu = {s: chosen.get(s, {}).get("noise_weight", 1.0) for s in ("true", "depth", "rgb")}
     rows, out = [], []
-    closed = [r for f in a.fixations for r in closed_loop_noise(cache, f, a.noise_sigmas, a.noise_episodes)]
+    closed = [r for s in a.sensors for f in a.fixations
+              for r in closed_loop_noise(cache, f, a.noise_sigmas, a.noise_episodes, s)]
     jobs = [("tab2", f, None) for f in a.fixations]
     if not a.skip_fig4:
         jobs += [("fig4", f, s) for s in a.sensors for f in a.fixations]
@@ -324,13 +332,13 @@ def main(argv=None) -> int:
                         noise_rows.append(noise_design(cache, trajs, m, f, sigma, k, eps["true"]))
                         bar.update(1)
             continue
-        if kind == "tab2":
-            r = evaluate(cache, trajs, "fullstate", f, None, 0, eps["true"], a.sensors, "true",
-                         a.iterations, trajectories=TAB2_TRAJECTORIES)
+        if kind == "tab2":  # the full-state design with each perception's weights, tested with it
+            fs = [evaluate(cache, trajs, "fullstate", f, None, 0, eps[s], [s], "true", a.iterations,
+                           trajectories=TAB2_TRAJECTORIES, nu=nu[s]) for s in a.sensors]
             r2 = evaluate(cache, trajs, "n4sid", f, min(20000, total_samples(trajs)), 0, eps["true"],
                           ["true"], "true", a.iterations)
             bar.update(2)
-            rows += [dict(r, tab2=True), dict(r2, tab2=True)]
+            rows += [dict(r, tab2=True) for r in fs] + [dict(r2, tab2=True)]
             continue
         for b in a.budgets:
             if b > total_samples(trajs):
@@ -346,17 +354,21 @@ def main(argv=None) -> int:
     lines = ["| l0 | full-state, true z | full-state, depth | full-state, RGB | N4SID, true z | bound (ZOH) |",
              "|---|---|---|---|---|---|"]
     for f in a.fixations:
-        fs = next((r for r in rows if r.get("tab2") and r["method"] == "fullstate" and r["fixation"] == f), None)
+        fs = [r for r in rows if r.get("tab2") and r["method"] == "fullstate" and r["fixation"] == f]
         n4 = next((r for r in rows if r.get("tab2") and r["method"] == "n4sid" and r["fixation"] == f), None)
-        if fs is None:
+        if not fs:
             continue
         p = paper.get(f, [None] * 4)
-        cells = [fs["angles"].get(s) for s in ("true", "depth", "rgb")] + [n4["angles"]["true"] if n4 else None]
+        angle = {s: r["angles"][s] for r in fs for s in r["angles"]}
+        cells = [angle.get(s) for s in ("true", "depth", "rgb")] + [n4["angles"]["true"] if n4 else None]
         fmt = [("-" if v is None else f"{v:.2f}") + ("" if pv is None else f" ({pv:.2f})") for v, pv in zip(cells, p)]
-        lines.append(f"| {f:.1f} | " + " | ".join(fmt) + f" | {fs['bound']:.3f} |")
+        lines.append(f"| {f:.1f} | " + " | ".join(fmt) + f" | {fs[0]['bound']:.3f} |")
     table = "\n".join(lines)
     with open(os.path.join(a.out, "tab2.md"), "w") as fh:
-        fh.write("Maximum stabilized initial angle [deg], ours (paper's in parentheses).\n\n" + table + "\n")
+        fh.write("Maximum stabilized initial angle [deg], ours (paper's in parentheses). Full-state columns: "
+                 f"one model fit to {TAB2_TRAJECTORIES} true-z trajectories, a controller synthesized with each "
+                 "perception's (epsilon, nu) from controllers/epsilon.json, tested with that perception.\n\n"
+                 + table + "\n")
     print(table, file=sys.stderr)
     with open(os.path.join(a.out, "shipped.md"), "w") as fh:
         fh.write("The shipped H-infinity controllers (scripts/synthesize.py); reward: mean over the "
@@ -366,17 +378,18 @@ def main(argv=None) -> int:
                  "beside the analytic ZOH linearization's; the 'on h + l0 theta' rows fit the output computed "
                  "from the recorded states without the sin of z = h + l0 sin(theta).\n\n" + "\n".join(ident) + "\n")
     if closed:
-        lines = ["| l0 | controller | " + " | ".join(f"{1000 * s:g} mm" for s in a.noise_sigmas) + " |",
-                 "|---|---|" + "---|" * len(a.noise_sigmas)]
-        for f in a.fixations:
-            rs = [r for r in closed if r["fixation"] == f]
-            if rs:
-                lines.append(f"| {f:.1f} | {rs[0]['controller']} | " + " | ".join(
-                    f"{r['mean_reward']:.0f} ({r['success_rate']:.2f})" for r in rs) + " |")
+        lines = ["| l0 | designed for | controller | " + " | ".join(f"{1000 * s:g} mm" for s in a.noise_sigmas) + " |",
+                 "|---|---|---|" + "---|" * len(a.noise_sigmas)]
+        for sensor in a.sensors:
+            for f in a.fixations:
+                rs = [r for r in closed if r["fixation"] == f and r.get("sensor", "true") == sensor]
+                if rs:
+                    lines.append(f"| {f:.1f} | {sensor} | {rs[0]['controller']} | " + " | ".join(
+                        f"{r['mean_reward']:.0f} ({r['success_rate']:.2f})" for r in rs) + " |")
         with open(os.path.join(a.out, "closed_loop_noise.md"), "w") as fh:
-            fh.write(f"Mean reward (success rate) over {a.noise_episodes} episodes of the default shipped "
-                     "true-z controller on true z plus white noise of the given standard deviation.\n\n"
-                     + "\n".join(lines) + "\n")
+            fh.write(f"Mean reward (success rate) over {a.noise_episodes} episodes of each cell's default shipped "
+                     "controller (designed on that perception's data with its weights) on true z plus white "
+                     "noise of the given standard deviation (seed 12345).\n\n" + "\n".join(lines) + "\n")
         print("\n".join(lines), file=sys.stderr)
     if noise_rows:
         nt = noise_table(noise_rows, a.fixations, a.noise_sigmas)

@@ -57,6 +57,7 @@ def row_of(meta_path: str, paper: dict) -> dict:
             "budget": m["budget"]["env_steps"], "stopped_early_at": (m["stopped_early"] or {}).get("at_steps"),
             "mean_reward": ev["mean_reward"], "success_rate": ev["success_rate"],
             "networks": m.get("networks"), "command": m["command"],
+            "observation": m.get("observation", "z"), "pole_model": m.get("pole_model", "point_mass"),
             "paper": paper.get((float(m["fixation"]), m["sensor"], "sac")),
             "blocks": block_means(steps, rewards, min(m["env_steps"], 20_000)), "_curve": (steps, rewards)}
 
@@ -107,15 +108,24 @@ def main(argv=None) -> int:
         lines.append(f"| {r['sensor']} | {r['fixation']} | {r['env_steps']:,} ({r['budget']:,}) | {r['wall_s']:.0f} | "
                      f"{r['stopped_early_at'] or '-'} | {r['mean_reward']:.1f} | {r['success_rate']:.2f} | "
                      f"{p[0]} / {p[1]} |")
-    lines += ["", f"Mean training reward per {BLOCK:,}-step block, first 20,000 steps, l0 = 1.0 true z "
-              "(same script and seed; the ablations change the networks, `networks` in each .json):", "",
-              "| run | actor input | critics read | blocks | evaluation after the run |", "|---|---|---|---|---|"]
-    for r in [s for s in shipped if s["sensor"] == "true" and s["fixation"] == 1.0] + ablation:
+    lines += ["", "Ablations (same script, seed 0, batch 64; one change at a time against the row it names). "
+              f"blocks: mean training reward per {BLOCK:,}-step block, first 20,000 steps; observation: z = "
+              "the z history alone (Appendix F), z+uK = and the last K forces the policy sent:", "",
+              "| run | sensor, l0, pole | observation | actor input | critics read | budget | blocks | "
+              "stopped early at | evaluation after the run |", "|---|---|---|---|---|---|---|---|---|"]
+    runs, seen = [], set()
+    for r in [s for s in shipped if s["sensor"] == "true"] + ablation:  # a shipped policy copied from its run once
+        key = (r["command"], r["env_steps"], r["sensor"], r["fixation"])
+        if key not in seen:
+            seen.add(key)
+            runs.append(r)
+    for r in sorted(runs, key=lambda r: (order[r["sensor"]], -r["fixation"], r["pole_model"], r["name"])):
         n = r["networks"] or {}
         actor = "raw history / its spread" if "orders 0-0" in n.get("actor", "orders 0-0") else "difference basis"
         critics = "sim state" if n.get("critics", "").startswith("sim state") else "z history (as the actor)"
-        lines.append(f"| {r['name']} | {actor} | {critics} | "
-                     f"{' / '.join(f'{b:.0f}' for b in r['blocks'])} | {r['mean_reward']:.1f} at {r['env_steps']:,} steps |")
+        lines.append(f"| {r['name']} | {r['sensor']}, {r['fixation']}, {r['pole_model']} | {r['observation']} | "
+                     f"{actor} | {critics} | {r['budget']:,} | {' / '.join(f'{b:.0f}' for b in r['blocks'])} | "
+                     f"{r['stopped_early_at'] or '-'} | {r['mean_reward']:.1f} at {r['env_steps']:,} steps |")
     with open(os.path.join(a.out, "sac.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     plot(shipped, os.path.join(a.out, "curves.png"))

@@ -211,16 +211,18 @@ def test_run_graph_refuses_bad_arguments():
     assert p.returncode == 2 and "fixation" in p.stderr
 
 
-@pytest.mark.parametrize("controller, fixation", [("hinf", 1.0), ("sac", 1.0), ("sac", 0.9)])
-def test_shipped_controller_node_balances_in_the_graph_on_true_z(controller, fixation, domain_id):
-    """The shipped H-infinity controller for l0 = 1.0 and the shipped SAC policies for
-    l0 = 1.0 and 0.9 (z history and the last forces), true z, each in its node as a real
-    process in the lockstep graph, from the paper's initial states (U[-0.05, 0.05]^4; seed 7,
-    which SAC never trained on)."""
+@pytest.mark.parametrize("controller, sensor, fixation", [
+    ("hinf", "true", 1.0), ("sac", "true", 1.0), ("sac", "true", 0.9), ("hinf", "depth", 1.0), ("sac", "depth", 1.0)])
+def test_shipped_controller_node_balances_in_the_graph(controller, sensor, fixation, domain_id):
+    """The shipped H-infinity controller and SAC policy (z history and the last forces) for
+    l0 = 1.0 on true z and on the depth CNN, and the SAC policy for l0 = 0.9 on true z, each in
+    its node as a real process in the lockstep graph (depth: the sim renders, the perception
+    node runs the shipped CNN), from the paper's initial states (U[-0.05, 0.05]^4; seed 7,
+    which neither design nor training used)."""
     from cartpole_sim.graph import GraphSpec, run_graph
 
-    res = run_graph(GraphSpec(controller=controller, sensor="true", fixation=fixation, episodes=10, seed=7,
-                              domain_id=domain_id), timeout_s=240)
+    res = run_graph(GraphSpec(controller=controller, sensor=sensor, fixation=fixation, episodes=10, seed=7,
+                              domain_id=domain_id), timeout_s=240 if sensor == "true" else 400)
     assert res["lockstep_timeouts"] == 0 and res["stale_forces"] == 0, res
     assert res["success_rate"] >= 0.8, res
     assert res["mean_reward"] >= 450, res
