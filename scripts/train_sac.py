@@ -11,8 +11,10 @@ standardized backward-difference basis (z_features.py: an invertible linear map,
 on --scale-steps steps of random forces through the cell's perception), and the critics read
 the sim's true state (asymmetric actor-critic; the deployed actor sees only z).
 
-Early stopping: once the last 20 training episodes average >= 495, the policy is evaluated
-deterministically on 20 episodes; at >= 490 training stops. Runs resume: every
+Early stopping: whenever the last 20 training episodes average >= --eval-trigger (450; at most
+once per 20 episodes), the policy is evaluated deterministically on 20 episodes; at >= 490
+training stops. (The stochastic training policy on a CNN's estimates rarely strings 20 full
+episodes together although the deterministic one balances; the trigger was 495 before.) Runs resume: every
 --checkpoint-every steps the model and replay buffer go to DATA/<cell>/ with the episode log
 (episodes.csv: episode, env_steps, reward, wall_s); a rerun continues from there. The policy
 ships to cartpole_control/policies/sac_<sensor>_l0_<l0>.zip with .json metadata (command,
@@ -55,8 +57,10 @@ from cartpole_sim.model import POLE_MODELS, CartpoleParams  # noqa: E402
 class Progress(BaseCallback):
     """Episode log (CSV), progress bar, checkpoints, early stopping."""
 
-    def __init__(self, cell_dir, total, max_episodes, checkpoint_every, evaluate_fn, resumed_at=0):
+    def __init__(self, cell_dir, total, max_episodes, checkpoint_every, evaluate_fn, resumed_at=0,
+                 eval_trigger=450.0):
         super().__init__()
+        self.eval_trigger = eval_trigger
         self.cell_dir, self.total, self.max_episodes = cell_dir, total, max_episodes
         self.checkpoint_every, self.evaluate_fn = checkpoint_every, evaluate_fn
         self.csv_path = os.path.join(cell_dir, "episodes.csv")
@@ -100,7 +104,8 @@ class Progress(BaseCallback):
                     w.writerow([len(self.rewards), self.model.num_timesteps, self.rewards[-1], f"{self.wall():.1f}"])
                 recent = self.rewards[-20:]
                 self.bar.set_postfix(episodes=len(self.rewards), recent=f"{np.mean(recent):.0f}")
-                if len(recent) == 20 and np.mean(recent) >= 495 and len(self.rewards) - self.last_eval_at >= 20:
+                if len(recent) == 20 and np.mean(recent) >= self.eval_trigger and \
+                        len(self.rewards) - self.last_eval_at >= 20:
                     self.last_eval_at = len(self.rewards)
                     ev = self.evaluate_fn(self.model)
                     if ev["mean_reward"] >= 490:
@@ -188,7 +193,8 @@ def train_cell(sensor, l0, a, command) -> dict:
         ctrl = SacController(m)
         return {k: v for k, v in evaluate(eval_env.sim, ctrl, eval_env.estimator, 20).items() if k != "rewards"}
 
-    cb = Progress(cell_dir, a.steps, a.max_episodes, a.checkpoint_every, eval_fn, model.num_timesteps)
+    cb = Progress(cell_dir, a.steps, a.max_episodes, a.checkpoint_every, eval_fn, model.num_timesteps,
+                  a.eval_trigger)
     remaining = a.steps - model.num_timesteps
     if remaining > 0 and len(cb.rewards) < a.max_episodes:
         model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
@@ -200,6 +206,7 @@ def train_cell(sensor, l0, a, command) -> dict:
     meta = {"sensor": sensor, "fixation": l0, "pole_model": a.pole_model, "seed": a.seed, "command": command,
             "observation": observation_name(a.forces),
             "budget": {"env_steps": a.steps, "max_episodes": a.max_episodes},
+            "early_stopping": {"eval_trigger": a.eval_trigger, "stop_at": 490, "eval_episodes": 20},
             "paper_budget": {"max_episodes": 10000, "steps_to_converge": "over 500k (Fig. 5)"},
             "env_steps": int(model.num_timesteps), "episodes": len(cb.rewards), "wall_s": cb.wall(),
             "stopped_early": cb.stopped_early, "evaluation": final,
@@ -240,6 +247,9 @@ def main(argv=None) -> int:
     ap.add_argument("--checkpoint-every", type=int, default=10_000)
     ap.add_argument("--scale-steps", type=int, default=4000,
                     help="steps of random forces whose histories set the actor's feature scales")
+    ap.add_argument("--eval-trigger", type=float, default=450.0,
+                    help="mean of the last 20 training rewards at which the deterministic policy is evaluated "
+                         "(20 episodes; training stops at >= 490)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
     ap.add_argument("--critic", choices=("state", "z"), default="state",
