@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 
 from . import protocol as proto
-from .live_view import check_port_free, missed
+from .live_view import check_port_free
 
 # controller name -> (module or path to a .py file, input topic kind)
 CONTROLLERS = {
@@ -90,7 +90,7 @@ class GraphSpec:
     images: str | None = None  # none | depth | rgb | both; default: what the sensor needs
     # Serve the graph live over the Foxglove WebSocket protocol (cartpole_sim/live_view_node.py)
     # on 127.0.0.1:live_port; images at most live_image_rate_hz (0: every frame). The sim never
-    # waits for it once the episodes run; it only counts among the readers matched at start.
+    # waits for it, at start-up neither.
     live: bool = False
     live_port: int = 8765
     live_image_rate_hz: float = 30.0
@@ -159,14 +159,14 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
            "episodes": int(spec.episodes), "images": graph_images(spec), "seed": int(spec.seed),
            "summary_path": os.path.join(workdir, "summary.json"), **spec.sim_params}
     # the first frame waits until its readers are matched: perception on true z or the oracle
-    # read joint states, perception on images reads the image topic; the recorder reads all, and
-    # so does a live view (counted, so that its match cannot stand in for a node the loop needs)
+    # read joint states, perception on images reads the image topic; the recorder reads all.
+    # A live view is not counted: it reads these topics only after the first episode event.
     reads_joints = input_kind == "joint_states" or spec.sensor == "true"
-    sim.setdefault("joint_state_subscribers", int(reads_joints) + bool(spec.bag) + bool(spec.live))
+    sim.setdefault("joint_state_subscribers", int(reads_joints) + bool(spec.bag))
     for kind, param in (("depth", "depth_subscribers"), ("rgb", "color_subscribers")):
         if kind in IMAGE_KINDS[graph_images(spec)]:
             sim.setdefault(param, int(input_kind == "fixation" and spec.sensor == kind)
-                           + bool(spec.bag and spec.bag_images) + bool(spec.live))
+                           + bool(spec.bag and spec.bag_images))
     cmds = {}
     if spec.bag:
         # Started first; the sim waits for its ack before the first frame.
@@ -174,7 +174,9 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
         cmds["recorder"] = py + ["cartpole_sim.bags.recorder_node"] + _params(
             {"bag": os.path.abspath(spec.bag), "chunk_size": int(spec.bag_chunk_size)}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
     if spec.live:
-        # Started before the sim, like the recorder; not a recorder: no acks, no flow control.
+        # Started before the sim, like the recorder, but no recorder: no acks, no flow control,
+        # and none of the readers the sim or perception wait for at start (it reads their
+        # topics only once the first episode event shows the graph assembled).
         cmds["live_view"] = py + ["cartpole_sim.live_view_node"] + _params(
             {"port": int(spec.live_port), "fixation": float(spec.fixation),
              "image_rate_hz": float(spec.live_image_rate_hz),
@@ -182,11 +184,10 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     cmds["sim"] = py + ["cartpole_sim.sim_node"] + _params(sim)
     if input_kind == "fixation":
         # perception takes its input only once every /cartpole/fixation reader has matched
-        # (the controller and, with a bag, the recorder; with live, the live view), so no
-        # fixation is published unheard
+        # (the controller and, with a bag, the recorder), so no fixation is published unheard
         cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(
             {"sensor": spec.sensor, "fixation": float(spec.fixation),
-             "fixation_readers": 1 + bool(spec.bag) + bool(spec.live),
+             "fixation_readers": 1 + bool(spec.bag),
              "stats_path": os.path.join(workdir, "perception_stats.json")})
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
     if spec.controller == "lqr":
@@ -321,8 +322,6 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
         if summary is not None and os.path.exists(live_path):
             with open(live_path) as f:
                 live = json.load(f)
-            # what the sim published that never reached the live view (best effort: DDS drops)
-            live["missed"] = missed(summary.get("published", {}), live.get("received", {}))
             summary["live_stats"] = live
         if interrupted is not None:
             raise GraphInterrupted(interrupted, summary and {**summary, "interrupted": True})

@@ -14,12 +14,19 @@ geometry_msgs/PointStamped and WrenchStamped natively. Beside them it derives:
 - ``/cartpole/live/events`` (foxglove.Log, JSON): each episode start and end as a line of text;
 - ``/cartpole/live/stats`` (JSON, once a second): the counters below.
 
+What it reads, and when (the node, cartpole_sim/live_view_node.py): /cartpole/episode from
+the start; every other topic only once the graph runs (the first episode event) and only while
+some client subscribes to a channel that needs it (``needed_topics``). So the sim's start-up
+never counts it among the readers it waits for, and without clients it reads nothing but the
+episode events.
+
 Drop policy (nothing here can make the sim wait):
 
-1. DDS: the node reads best effort with keep_last 5 (``protocol.LIVE_QOS``), so a reliable
+1. DDS: the node reads best effort with keep_last 50 (``protocol.LIVE_QOS``), so a reliable
    writer never waits for it nor resends to it; a message it takes too late is overwritten in
-   its own history. ``received`` counts what arrived; the launcher compares it with what the
-   sim published (``live_missed`` in the run's summary).
+   its own history. ``received`` counts what arrived, ``missed`` the frames lost on the way:
+   every frame topic carries one message a frame, stamped on the 20 ms grid of sim time
+   (contiguous across episodes), so a gap in the stamps while subscribed is a lost message.
 2. Images and camera info are forwarded at most ``image_rate_hz`` per topic (default 30 Hz,
    0 = every frame): a screen shows no more, and a lockstep run publishes hundreds a second.
    The rest are counted in ``throttled``. Everything else is forwarded every message.
@@ -29,7 +36,7 @@ Drop policy (nothing here can make the sim wait):
    these drops; it logs "outbox for client ... full" at most every 30 s, which the node counts
    (``slow_client_warnings``). A client that disconnects costs nothing further.
 
-Nothing is decoded or logged for a channel no client subscribes to, beyond counting it.
+Nothing is decoded or logged for a channel no client subscribes to.
 """
 from __future__ import annotations
 
@@ -58,6 +65,10 @@ DEFAULT_IMAGE_RATE_HZ = 30.0
 # handshake acks (protocol noise to a viewer).
 DEFAULT_TOPICS = tuple(t for t in proto.TOPIC_TYPES if t not in (proto.CLOCK_TOPIC, proto.EPISODE_ACK_TOPIC))
 RATE_CAPPED = (proto.DEPTH_TOPIC, proto.COLOR_TOPIC, proto.CAMERA_INFO_TOPIC)
+# Topics with one message a frame, header-stamped with the frame's stamp (gaps = lost messages).
+FRAME_TOPICS = (proto.JOINT_STATES_TOPIC, proto.DEPTH_TOPIC, proto.COLOR_TOPIC, proto.CAMERA_INFO_TOPIC,
+                proto.FIXATION_TOPIC, proto.FORCE_TOPIC)
+FRAME_NS = 20_000_000  # the control period tau (model.CartpoleParams.control_period_s)
 POINT_STAMPED = "geometry_msgs/msg/PointStamped"
 LAYOUT_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "foxglove_layout.json")
 SCRIPT_Z_TRUE = "/foxglove_script/z_true"  # the layout's user scripts (for bags)
@@ -132,6 +143,16 @@ def stamp_of(header) -> int:
     return proto.stamp_ns(header.stamp)
 
 
+def cdr_header_stamp(data: bytes) -> int | None:
+    """The header stamp [ns] of a serialized message whose first field is a std_msgs/Header
+    (little-endian CDR: int32 sec, uint32 nanosec after the 4-byte encapsulation), without
+    decoding the rest (an image); None if it cannot be one."""
+    if len(data) < 12 or data[1] != 1:
+        return None
+    sec, nsec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nsec if sec >= 0 and nsec < 1_000_000_000 else None
+
+
 class LiveView:
     """Forward the graph's serialized messages to Foxglove channels and derive z, z error and
     events (see the module's docstring). ``on_message(topic, data)`` for every message DDS
@@ -172,7 +193,8 @@ class LiveView:
         self._z_hat_by_stamp: OrderedDict[int, tuple] = OrderedDict()  # fixations awaiting their frame
         self._events_seen: OrderedDict[tuple, bool] = OrderedDict()
         self.counts = {name: {t: 0 for t in self.topics} for name in ("received", "forwarded", "throttled",
-                                                                        "undecodable")}
+                                                                        "missed", "undecodable")}
+        self._last_stamp: dict[str, int | None] = {}
         self.derived = {"z_true": 0, "z_error": 0, "events": 0}
         self.clients: dict[int, set[int]] = {}  # client id -> subscribed channel ids
         self.clients_seen = 0
@@ -188,6 +210,14 @@ class LiveView:
         if topic not in self.channels:
             return
         self.counts["received"][topic] += 1
+        if topic in FRAME_TOPICS:
+            stamp = cdr_header_stamp(data)
+            last = self._last_stamp.get(topic)
+            if stamp is not None:
+                if last is not None and stamp > last + FRAME_NS:
+                    self.counts["missed"][topic] += (stamp - last) // FRAME_NS - 1
+                if last is None or stamp > last:
+                    self._last_stamp[topic] = stamp
         now_ns = self.time_ns()
         channel = self.channels[topic]
         if channel.has_sinks():
@@ -263,6 +293,23 @@ class LiveView:
                                     "name": "cartpole_sim", "file": "", "line": 0}).encode(), log_time=now_ns)
         self.derived["events"] += 1
 
+    # ---- what to read ----------------------------------------------------------------------
+    def needed_topics(self) -> set[str]:
+        """The topics some client needs now: those whose channels are subscribed, joint states
+        for the true z, and fixations too for the error. (/cartpole/episode is read always.)"""
+        need = {t for t, c in self.channels.items() if c.has_sinks()}
+        if self.z_true.has_sinks() or self.z_error.has_sinks():
+            need.add(proto.JOINT_STATES_TOPIC)
+        if self.z_error.has_sinks():
+            need.add(proto.FIXATION_TOPIC)
+        need &= set(self.topics)
+        need.discard(proto.EPISODE_TOPIC)
+        return need
+
+    def reading(self, topic: str, on: bool) -> None:
+        """The node started or stopped reading `topic`: a gap across that is no lost message."""
+        self._last_stamp[topic] = None
+
     # ---- clients and counters -------------------------------------------------------------
     def on_subscribe(self, client_id: int, channel_id: int) -> None:
         if client_id not in self.clients:
@@ -304,11 +351,6 @@ def event_text(event: dict) -> tuple[str, int]:
     reason, steps = event.get("reason", "?"), event.get("steps", "?")
     level = LOG_INFO if reason == "max_steps" else LOG_WARNING
     return f"episode {event['episode']} end: {reason} after {steps} steps (reward {steps}; sim t = {t:.2f} s)", level
-
-
-def missed(published: dict, received: dict) -> dict:
-    """Per topic, what the sim published and the live view never received (DDS drops)."""
-    return {t: max(0, int(published.get(t, 0)) - int(n)) for t, n in received.items() if t in published}
 
 
 # ---- the layout ------------------------------------------------------------------------------
@@ -406,8 +448,7 @@ def build_layout(image_topic: str = proto.DEPTH_TOPIC, l0: float = 1.0) -> str:
         ],
         y_axis_label="error [m]", show_legend=True, legend_display="top", time_window_mode="automatic"))
     image = fl.ImagePanel(title="camera", config=fl.ImageConfig(image_mode=fl.ImageModeConfig(
-        image_topic=image_topic, calibration_topic=proto.CAMERA_INFO_TOPIC,
-        color_mode="colormap", color_map="turbo", min_value=1.9, max_value=3.1)))
+        image_topic=image_topic, color_mode="colormap", color_map="turbo", min_value=1.9, max_value=3.1)))
     log = fl.LogPanel(title="episode events (live view)", config=fl.LogConfig(
         topic_to_render=proto.LIVE_EVENTS_CHANNEL, show_level=True, show_time=True, show_name=False))
     raw = fl.RawMessagesPanel(title="episode events (/cartpole/episode)", config=fl.RawMessagesConfig(

@@ -1,20 +1,27 @@
 """Live view node: serves the running graph over the Foxglove WebSocket protocol on localhost.
 
 Subscribes to the graph's topics as serialized messages (as the recorder does, but best effort,
-keep_last 5: ``protocol.LIVE_QOS``) and hands them to ``live_view.LiveView``, which logs them
+keep_last 50: ``protocol.LIVE_QOS``) and hands them to ``live_view.LiveView``, which logs them
 on Foxglove channels (ros2msg schemas, cdr) of a server the Foxglove SDK runs in this process,
 and derives the true z, the perception error, readable episode events and its own counters
 (see cartpole_sim/live_view.py for the channels and the drop policy). It takes no part in the
 reset protocol and publishes nothing on ROS: the sim never waits for it, and a slow, absent or
 disconnected client costs nothing but that client's dropped messages.
 
+It reads /cartpole/episode from the start and every other topic only after the first episode
+event (the sim publishes one only once every node it waits for is matched, so this reader never
+stands in for one of them) and only while a client subscribes to a channel that needs the topic
+(checked every ``reconcile_s``, 0.2 s): with no client connected it costs the graph nothing but
+the episode events.
+
 Parameters: ``port`` (8765; 0 = any free port, logged), ``host`` (127.0.0.1), ``fixation`` (l0
 [m], for the true z), ``topics`` (default: every graph topic but /clock and the acks),
 ``image_rate_hz`` (30; 0 = every frame), ``backlog`` (messages queued per client before the
-oldest is dropped, 1024), ``stats_path`` (the counters as JSON, written at exit). A port in use
-makes it exit with code 2 and a one-line message at start.
+oldest is dropped, 1024), ``reconcile_s`` (0.2), ``stats_path`` (the counters as JSON, written
+at exit). A port in use makes it exit with code 2 and a one-line message at start.
 
-Run alone beside a running graph (same ROS_DOMAIN_ID):
+Run alone beside a running graph (same ROS_DOMAIN_ID; it starts reading at the next episode
+event, and FASTRTPS_DEFAULT_PROFILES_FILE=cartpole_sim/fastdds.xml as run_graph sets it):
   python -m cartpole_sim.live_view_node --ros-args -p port:=8765 -p fixation:=1.0
 """
 from __future__ import annotations
@@ -78,6 +85,7 @@ class LiveViewNode(Node):
         self.declare_parameter("topics", list(DEFAULT_TOPICS))
         self.declare_parameter("image_rate_hz", DEFAULT_IMAGE_RATE_HZ)
         self.declare_parameter("backlog", 1024)
+        self.declare_parameter("reconcile_s", 0.2)
         self.declare_parameter("stats_path", "")
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         port, host, backlog = int(g("port")), str(g("host")), int(g("backlog"))
@@ -104,9 +112,21 @@ class LiveViewNode(Node):
         except RuntimeError as e:  # lost a race for the port since the check
             raise PortInUse(port_in_use_message(port, host, e)) from None
         self.port = self.server.port
-        for topic in self.view.topics:
-            cls = _message_class(proto.TOPIC_TYPES[topic])
-            self.create_subscription(cls, topic, self._callback(topic), proto.LIVE_QOS, raw=True)
+        self.graph_running = False  # an episode event seen: every reader the sim awaits is matched
+        self.subs: dict[str, object] = {}  # topic -> subscription, while a client needs it
+        on_message = self.view.on_message  # ignores /cartpole/episode if not among its topics
+
+        def episode_callback(data: bytes, *info) -> None:
+            if not self.graph_running:
+                self.graph_running = True
+                self.reconcile()
+            on_message(proto.EPISODE_TOPIC, data)
+        self.create_subscription(_message_class(proto.TOPIC_TYPES[proto.EPISODE_TOPIC]), proto.EPISODE_TOPIC,
+                                 episode_callback, proto.LIVE_QOS, raw=True)
+        reconcile_s = float(g("reconcile_s"))
+        if not reconcile_s > 0:
+            raise ValueError(f"parameter reconcile_s must be > 0, got {reconcile_s}")
+        self.create_timer(reconcile_s, self.reconcile)
         self.create_timer(1.0, self.view.publish_stats)
         self.get_logger().info(f"serving {len(self.view.topics)} topics on ws://{host}:{self.port} "
                                f"(Foxglove: Open connection > Foxglove WebSocket); images at most "
@@ -118,6 +138,21 @@ class LiveViewNode(Node):
         def callback(data: bytes, *info) -> None:  # EventsExecutor: data only
             on_message(topic, data)
         return callback
+
+    def reconcile(self) -> None:
+        """Read exactly the topics some client needs (in the executor's thread: the server's
+        callbacks come from its own threads)."""
+        if not self.graph_running:
+            return
+        need = self.view.needed_topics()
+        for topic in sorted(need - set(self.subs)):
+            cls = _message_class(proto.TOPIC_TYPES[topic])
+            self.view.reading(topic, True)
+            self.subs[topic] = self.create_subscription(cls, topic, self._callback(topic), proto.LIVE_QOS,
+                                                        raw=True)
+        for topic in sorted(set(self.subs) - need):
+            self.destroy_subscription(self.subs.pop(topic))
+            self.view.reading(topic, False)
 
     def on_exit(self) -> None:
         stats = {**self.view.stats(), "port": self.port, "connections": self.sdk_log.connections}

@@ -77,10 +77,12 @@ HANDSHAKE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 EPISODE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-# The live view (live_view_node.py) reads the graph with best effort and a short history: a
+# The live view (live_view_node.py) reads the graph best effort with a bounded history: a
 # best-effort reader never sends acks, so a reliable writer never waits for it or resends to
 # it, and what it cannot take in time is overwritten in its own history (counted as missed).
-LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+# 50 deep rides out the view's process not being run for a few frames on a loaded machine
+# (keep_last 5 lost 109 of ~900 joint states beside a recorder under load 5 on 2 cores).
+LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                       reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 # Foxglove channels the live view derives (served over its WebSocket only, not ROS topics).
