@@ -108,6 +108,8 @@ class Progress(BaseCallback):
                         len(self.rewards) - self.last_eval_at >= 20:
                     self.last_eval_at = len(self.rewards)
                     ev = self.evaluate_fn(self.model)
+                    tqdm.write(f"evaluation at {self.model.num_timesteps} steps: mean reward {ev['mean_reward']:.1f}, "
+                               f"success {ev['success_rate']:.2f}", file=sys.stderr)
                     if ev["mean_reward"] >= 490:
                         self.stopped_early = {"at_steps": self.model.num_timesteps, "episodes": len(self.rewards),
                                               "evaluation": ev}
