@@ -153,6 +153,68 @@ def cdr_header_stamp(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nsec if sec >= 0 and nsec < 1_000_000_000 else None
 
 
+class _Cdr:
+    """A little-endian CDR reader over a serialized message (alignment from the byte after the
+    4-byte encapsulation header), for the few fields the live view needs per frame: decoding a
+    whole message with mcap_ros2 costs 25-50 us, this a few."""
+
+    __slots__ = ("data", "pos")
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 8 or data[1] != 1:
+            raise ValueError("not little-endian CDR")
+        self.data, self.pos = data, 4
+
+    def align(self, n: int) -> None:
+        self.pos += -(self.pos - 4) % n
+
+    def u32(self) -> int:
+        self.align(4)
+        (v,) = struct.unpack_from("<I", self.data, self.pos)
+        self.pos += 4
+        return v
+
+    def string(self) -> str:
+        n = self.u32()
+        if n < 1 or self.pos + n > len(self.data):
+            raise ValueError("bad string length")
+        v = self.data[self.pos:self.pos + n - 1].decode()
+        self.pos += n
+        return v
+
+    def f64s(self) -> tuple:
+        n = self.u32()
+        self.align(8)
+        v = struct.unpack_from(f"<{n}d", self.data, self.pos)
+        self.pos += 8 * n
+        return v
+
+    def header(self) -> tuple[int, str]:
+        sec, nsec = struct.unpack_from("<iI", self.data, 4)
+        self.pos = 12
+        return sec * 1_000_000_000 + nsec, self.string()
+
+
+def parse_joint_positions(data: bytes) -> tuple[int, str, dict]:
+    """(stamp ns, frame_id, {joint name: position}) of a serialized sensor_msgs/JointState."""
+    r = _Cdr(data)
+    stamp, frame_id = r.header()
+    names = [r.string() for _ in range(r.u32())]
+    positions = r.f64s()
+    if len(positions) != len(names):
+        raise ValueError(f"{len(names)} names, {len(positions)} positions")
+    return stamp, frame_id, dict(zip(names, positions))
+
+
+def parse_point_stamped(data: bytes) -> tuple[int, str, float]:
+    """(stamp ns, frame_id, point.x) of a serialized geometry_msgs/PointStamped."""
+    r = _Cdr(data)
+    stamp, frame_id = r.header()
+    r.align(8)
+    (x,) = struct.unpack_from("<d", data, r.pos)
+    return stamp, frame_id, x
+
+
 class LiveView:
     """Forward the graph's serialized messages to Foxglove channels and derive z, z error and
     events (see the module's docstring). ``on_message(topic, data)`` for every message DDS
@@ -247,12 +309,13 @@ class LiveView:
     def _on_joint_states(self, data: bytes, now_ns: int) -> None:
         if not (self.z_true.has_sinks() or self.z_error.has_sinks()):
             return
-        msg = self.decode(proto.JOINT_STATES_TOPIC, data)
-        state = proto.state_from_joint_states(msg)
-        z = fixation_depth(state[0], state[2], self.fixation_m)
-        stamp = stamp_of(msg.header)
+        stamp, frame_id, positions = parse_joint_positions(data)
+        h, theta = positions[proto.CART_JOINT_NAME], positions[proto.POLE_JOINT_NAME]  # KeyError: malformed
+        if not (math.isfinite(h) and math.isfinite(theta)):
+            raise ValueError(f"non-finite joint positions {h}, {theta}")
+        z = fixation_depth(h, theta, self.fixation_m)
         if self.z_true.has_sinks():
-            self.z_true.log(encode_point_stamped(stamp, msg.header.frame_id, z), log_time=now_ns)
+            self.z_true.log(encode_point_stamped(stamp, frame_id, z), log_time=now_ns)
             self.derived["z_true"] += 1
         pending = self._z_hat_by_stamp.pop(stamp, None)
         if pending is not None:  # its fixation came first
@@ -263,15 +326,14 @@ class LiveView:
     def _on_fixation(self, data: bytes, now_ns: int) -> None:
         if not self.z_error.has_sinks():
             return
-        msg = self.decode(proto.FIXATION_TOPIC, data)
-        stamp, z_hat = stamp_of(msg.header), float(msg.point.x)
+        stamp, frame_id, z_hat = parse_point_stamped(data)
         if not math.isfinite(z_hat):
             return
         z = self._z_by_stamp.pop(stamp, None)
         if z is None:  # its frame's joint state not seen yet (or lost): matched when it comes
-            _remember(self._z_hat_by_stamp, stamp, (msg.header.frame_id, z_hat))
+            _remember(self._z_hat_by_stamp, stamp, (frame_id, z_hat))
         else:
-            self._log_error(stamp, msg.header.frame_id, z_hat, z, now_ns)
+            self._log_error(stamp, frame_id, z_hat, z, now_ns)
 
     def _log_error(self, stamp: int, frame_id: str, z_hat: float, z: float, now_ns: int) -> None:
         self.z_error.log(encode_point_stamped(stamp, frame_id, z_hat - z), log_time=now_ns)

@@ -8,11 +8,13 @@ and derives the true z, the perception error, readable episode events and its ow
 reset protocol and publishes nothing on ROS: the sim never waits for it, and a slow, absent or
 disconnected client costs nothing but that client's dropped messages.
 
-It reads /cartpole/episode from the start and every other topic only after the first episode
-event (the sim publishes one only once every node it waits for is matched, so this reader never
-stands in for one of them) and only while a client subscribes to a channel that needs the topic
-(checked every ``reconcile_s``, 0.2 s): with no client connected it costs the graph nothing but
-the episode events.
+It reads /cartpole/episode from the start and every other topic only once the graph runs: after
+the first episode event or the first reset ack on /cartpole/episode_ack (the sim publishes a
+start only once every node it waits for is matched, so this reader never stands in for one of
+them; the acks, read until then, cover a first start published before this reader matched), and
+only while a client subscribes to a channel that needs the topic (checked every
+``reconcile_s``, 0.2 s): with no client connected it costs the graph nothing but the episode
+events.
 
 Parameters: ``port`` (8765; 0 = any free port, logged), ``host`` (127.0.0.1), ``fixation`` (l0
 [m], for the true z), ``topics`` (default: every graph topic but /clock and the acks),
@@ -112,7 +114,7 @@ class LiveViewNode(Node):
         except RuntimeError as e:  # lost a race for the port since the check
             raise PortInUse(port_in_use_message(port, host, e)) from None
         self.port = self.server.port
-        self.graph_running = False  # an episode event seen: every reader the sim awaits is matched
+        self.graph_running = False  # an episode event or reset ack seen: the sim has started
         self.subs: dict[str, object] = {}  # topic -> subscription, while a client needs it
         on_message = self.view.on_message  # ignores /cartpole/episode if not among its topics
 
@@ -123,10 +125,22 @@ class LiveViewNode(Node):
             on_message(proto.EPISODE_TOPIC, data)
         self.create_subscription(_message_class(proto.TOPIC_TYPES[proto.EPISODE_TOPIC]), proto.EPISODE_TOPIC,
                                  episode_callback, proto.LIVE_QOS, raw=True)
+
+        def ack_callback(data: bytes, *info) -> None:  # a controller's reset ack: the sim has started
+            if self.graph_running:
+                return
+            try:
+                event = proto.parse_episode_event(self.view.decode(proto.EPISODE_ACK_TOPIC, data))
+            except Exception:
+                return
+            if event is not None and event["kind"] == proto.ACK:  # not a recorder's progress
+                self.graph_running = True  # the timer's reconcile reads the topics and drops this one
+        self.ack_sub = self.create_subscription(_message_class(proto.TOPIC_TYPES[proto.EPISODE_ACK_TOPIC]),
+                                                proto.EPISODE_ACK_TOPIC, ack_callback, proto.LIVE_QOS, raw=True)
         reconcile_s = float(g("reconcile_s"))
         if not reconcile_s > 0:
             raise ValueError(f"parameter reconcile_s must be > 0, got {reconcile_s}")
-        self.create_timer(reconcile_s, self.reconcile)
+        self.create_timer(reconcile_s, lambda: self.reconcile(drop_ack_reader=True))
         self.create_timer(1.0, self.view.publish_stats)
         self.get_logger().info(f"serving {len(self.view.topics)} topics on ws://{host}:{self.port} "
                                f"(Foxglove: Open connection > Foxglove WebSocket); images at most "
@@ -139,11 +153,14 @@ class LiveViewNode(Node):
             on_message(topic, data)
         return callback
 
-    def reconcile(self) -> None:
+    def reconcile(self, drop_ack_reader: bool = False) -> None:
         """Read exactly the topics some client needs (in the executor's thread: the server's
         callbacks come from its own threads)."""
         if not self.graph_running:
             return
+        if drop_ack_reader and self.ack_sub is not None:  # only the first ack was needed
+            self.destroy_subscription(self.ack_sub)
+            self.ack_sub = None
         need = self.view.needed_topics()
         for topic in sorted(need - set(self.subs)):
             cls = _message_class(proto.TOPIC_TYPES[topic])

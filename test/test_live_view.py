@@ -5,6 +5,7 @@ import math
 import os
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -97,6 +98,27 @@ def test_point_stamped_encoding_is_what_rclpy_serializes(frame_id):
     pad = -(12 + len(frame_id) + 1) % 8
     body = 4 + 12 + len(frame_id) + 1
     assert ours[:body] == theirs[:body] and ours[body + pad:] == theirs[body + pad:]
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "abcd", "camera_optical_frame"])
+@pytest.mark.parametrize("names", [[], ["cart_slider", "pole_hinge"], ["pole_hinge", "x", "cart_slider"]])
+def test_the_per_frame_parsers_read_what_rclpy_serialized(frame_id, names):
+    m = JointState()
+    proto.to_stamp(m.header.stamp, 7_000_000_123)
+    m.header.frame_id = frame_id
+    m.name = names
+    m.position = [0.1 * (i + 1) for i in range(len(names))]
+    m.velocity, m.effort = [1.0] * len(names), [2.0] * len(names)
+    assert lv.parse_joint_positions(serialize_message(m)) == (7_000_000_123, frame_id,
+                                                              dict(zip(names, m.position)))
+    p = PointStamped()
+    proto.to_stamp(p.header.stamp, 7_000_000_123)
+    p.header.frame_id = frame_id
+    p.point.x = -0.0421
+    assert lv.parse_point_stamped(serialize_message(p)) == (7_000_000_123, frame_id, -0.0421)
+    for bad in (b"", b"\x00\x01\x00\x00", serialize_message(m)[:13]):
+        with pytest.raises((ValueError, struct.error)):
+            lv.parse_joint_positions(bad)
 
 
 def test_every_topic_is_served_raw_with_its_ros2msg_schema_and_cdr():
@@ -436,7 +458,7 @@ def test_without_clients_the_live_view_reads_only_the_episode_events(domain_id):
                             live_port=free_port()), timeout_s=120)
     live = r["live_stats"]
     assert r["mean_reward"] == 500.0 and live["connections"] == 0
-    assert live["received"][proto.EPISODE_TOPIC] >= 2
+    assert live["received"][proto.EPISODE_TOPIC] >= 1  # best effort: a start before it matched is not seen
     assert sum(n for t, n in live["received"].items() if t != proto.EPISODE_TOPIC) == 0
 
 
