@@ -20,6 +20,10 @@ episodes together although the deterministic one balances; the trigger was 495 b
 ships to cartpole_control/policies/sac_<sensor>_l0_<l0>.zip with .json metadata (command,
 seed, budget, steps and wall time used, evaluation) and a .png learning curve.
 
+--transfer-from true ships the true-z policy of the same l0 for an image cell, evaluated with
+that cell's CNN (no training): the policies trained on true z take the depth CNN's 0.3 mm error
+(README, SAC).
+
 Long runs belong in the background:
   nohup python scripts/train_sac.py --fixations 1.0 --sensors true > logs/sac.log 2>&1 &
 
@@ -236,6 +240,39 @@ def train_cell(sensor, l0, a, command) -> dict:
             "wall_s": meta["wall_s"], "mean_reward": final["mean_reward"], "success_rate": final["success_rate"]}
 
 
+def transfer_cell(sensor, l0, a, command) -> dict:
+    """--transfer-from SOURCE: the SOURCE sensor's policy of this l0, evaluated with this cell's
+    perception (the same 20 episodes as every evaluation here) and shipped as this cell's, with
+    metadata saying what it was trained on. No training."""
+    name = os.path.basename(policy_path(sensor, l0)).replace(".zip", variant(a))
+    src = os.path.join(a.out_dir, os.path.basename(policy_path(a.transfer_from, l0)).replace(".zip", variant(a) + ".zip"))
+    if not os.path.exists(src):
+        raise SystemExit(f"--transfer-from {a.transfer_from}: no policy at {src}; train it with "
+                         f"python scripts/train_sac.py --fixations {l0:g} --sensors {a.transfer_from}")
+    src_meta = json.load(open(os.path.splitext(src)[0] + ".json"))
+    eval_env = ZHistoryEnv(sensor, l0, params=CartpoleParams(pole_model=a.pole_model))
+    eval_env.sim.seed(a.seed + 10_000)
+    try:
+        ctrl = SacController.load(src, observation=observation_name(a.forces))
+        ev = {k: v for k, v in evaluate(eval_env.sim, ctrl, eval_env.estimator, 20).items() if k != "rewards"}
+    finally:
+        eval_env.close()
+    import shutil
+
+    out = os.path.join(a.out_dir, name)
+    for ext in (".zip", ".png", "_episodes.csv"):
+        shutil.copy(os.path.splitext(src)[0] + ext, out + ext)
+    meta = {**src_meta, "sensor": sensor, "command": command, "evaluation": ev,
+            "trained_on": {"sensor": a.transfer_from, "policy": os.path.relpath(src, ROOT),
+                           "command": src_meta["command"], "evaluation": src_meta["evaluation"]}}
+    with open(out + ".json", "w") as f:
+        json.dump(meta, f, indent=1)
+    print(f"{sensor} l0={l0}: the {a.transfer_from} policy scores {ev['mean_reward']:.1f} "
+          f"(success {ev['success_rate']:.2f}) with this perception -> {os.path.relpath(out, ROOT)}.zip", file=sys.stderr)
+    return {"fixation": l0, "sensor": sensor, "trained_on": a.transfer_from, "env_steps": meta["env_steps"],
+            "mean_reward": ev["mean_reward"], "success_rate": ev["success_rate"]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
@@ -262,6 +299,9 @@ def main(argv=None) -> int:
     ap.add_argument("--forces", type=int, default=DEFAULT_FORCES,
                     help="K: the actor also reads the last K forces it sent (0: the z history alone, "
                          "Appendix F); a policy's .json names its observation ('z' or 'z+uK')")
+    ap.add_argument("--transfer-from", choices=("true", "depth", "rgb"),
+                    help="train nothing: ship that sensor's policy of the same l0 as this cell's, after "
+                         "evaluating it with this cell's perception (the .json records both)")
     ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",
                     help="the simulated pole: point_mass (the paper's theory, default) or uniform_rod "
                          "(what the paper's code simulated); a rod policy's name ends in _rod")
@@ -278,7 +318,8 @@ def main(argv=None) -> int:
         ap.error("fixations must be in (0, 1]")
     torch.set_num_threads(1)
     command = " ".join(["python", "scripts/train_sac.py"] + (argv if argv is not None else sys.argv[1:]))
-    results = [train_cell(s, f, a, command) for f in a.fixations for s in a.sensors]
+    cell = transfer_cell if a.transfer_from else train_cell
+    results = [cell(s, f, a, command) for f in a.fixations for s in a.sensors if s != a.transfer_from]
     print(json.dumps(results))
     return 0
 
