@@ -15,10 +15,10 @@ geometry_msgs/PointStamped and WrenchStamped natively. Beside them it derives:
 - ``/cartpole/live/stats`` (JSON, once a second): the counters below.
 
 What it reads, and when (the node, cartpole_sim/live_view_node.py): /cartpole/episode from
-the start; every other topic only once the graph runs (the first episode event) and only while
-some client subscribes to a channel that needs it (``needed_topics``). So the sim's start-up
-never counts it among the readers it waits for, and without clients it reads nothing but the
-episode events.
+the start; every other topic only once the graph runs (the first episode event or reset ack)
+and only while some client subscribes to a channel that needs it (``needed_topics``). So the
+sim's start-up never counts it among the readers it waits for, and without clients it reads
+nothing but the episode events.
 
 Drop policy (nothing here can make the sim wait):
 
@@ -137,10 +137,6 @@ def encode_point_stamped(stamp_ns: int, frame_id: str, x: float, y: float = 0.0,
     body = struct.pack("<iII", sec, nsec, len(name)) + name
     body += b"\0" * (-len(body) % 8)
     return b"\x00\x01\x00\x00" + body + struct.pack("<ddd", x, y, z)
-
-
-def stamp_of(header) -> int:
-    return proto.stamp_ns(header.stamp)
 
 
 def cdr_header_stamp(data: bytes) -> int | None:
