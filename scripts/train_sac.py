@@ -81,16 +81,14 @@ class Progress(BaseCallback):
                     w.writerows(kept)
             self.rewards = [float(r["reward"]) for r in kept]
         self.t0 = time.monotonic()
-        self.wall_before = 0.0
+        meta = os.path.join(cell_dir, "progress.json")  # the wall time of the runs this one resumes
+        self.wall_before = json.load(open(meta)).get("wall_s", 0.0) if resumed_at and os.path.exists(meta) else 0.0
         self.bar = None
         self.stopped_early = None
         self.last_eval_at = -1
 
     def _on_training_start(self) -> None:
         self.bar = tqdm(total=self.total, initial=self.model.num_timesteps, unit="step", desc="sac")
-        meta = os.path.join(self.cell_dir, "progress.json")
-        if os.path.exists(meta):
-            self.wall_before = json.load(open(meta)).get("wall_s", 0.0)
 
     def wall(self) -> float:
         return self.wall_before + time.monotonic() - self.t0
