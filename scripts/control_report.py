@@ -289,6 +289,9 @@ def main(argv=None) -> int:
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "control"))
     ap.add_argument("--skip-fig4", action="store_true")
+    ap.add_argument("--fig4-sensors", nargs="+", choices=("true", "depth", "rgb"), default=None,
+                    help="the data Fig. 4 identifies on (default: --sensors); each image panel costs "
+                         "about 670 designs")
     ap.add_argument("--fig4-methods", nargs="+", choices=IO_METHODS, default=list(IO_METHODS),
                     help="identification methods on the sample-complexity plot (paper: ARXHK)")
     ap.add_argument("--noise-sigmas", type=float, nargs="*", default=list(NOISE_SIGMAS_M),
@@ -297,6 +300,7 @@ def main(argv=None) -> int:
     ap.add_argument("--noise-episodes", type=int, default=20, help="closed-loop noise: episodes per sigma")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    fig4_sensors = a.fig4_sensors or a.sensors
     os.makedirs(a.out, exist_ok=True)
     cache = Cache(os.path.join(a.out, "cache.jsonl"))
     eps_file = os.path.join(CONTROLLER_DIR, "epsilon.json")
@@ -308,11 +312,11 @@ def main(argv=None) -> int:
               for r in closed_loop_noise(cache, f, a.noise_sigmas, a.noise_episodes, s)]
     jobs = [("tab2", f, None) for f in a.fixations]
     if not a.skip_fig4:
-        jobs += [("fig4", f, s) for s in a.sensors for f in a.fixations]
+        jobs += [("fig4", f, s) for s in fig4_sensors for f in a.fixations]
     jobs += [("noise", f, None) for f in a.fixations] if a.noise_sigmas else []
     jobs += [("ident", f, None) for f in a.fixations]
     ident = ["| l0 | model | poles | zeros |", "|---|---|---|---|"]
-    total = len(a.fixations) * 2 + (0 if a.skip_fig4 else len(a.sensors) * len(a.fixations) * len(a.budgets) * a.datasets * len(a.fig4_methods))
+    total = len(a.fixations) * 2 + (0 if a.skip_fig4 else len(fig4_sensors) * len(a.fixations) * len(a.budgets) * a.datasets * len(a.fig4_methods))
     total += len(a.fixations) * len(IO_METHODS) * len(a.noise_sigmas) * a.noise_datasets
     noise_rows = []
     bar = tqdm(total=total, desc="designs", unit="design")
@@ -346,7 +350,7 @@ def main(argv=None) -> int:
                 continue
             for m in a.fig4_methods:
                 for k in range(a.datasets):
-                    r = evaluate(cache, trajs, m, f, b, k, eps[s], [s], s, a.iterations)
+                    r = evaluate(cache, trajs, m, f, b, k, eps[s], [s], s, a.iterations, nu=nu[s])
                     rows.append(dict(r, fig4=True))
                     bar.update(1)
     bar.close()
@@ -399,7 +403,7 @@ def main(argv=None) -> int:
                      f"epsilon {eps['true']:g}.\n\n" + nt + "\n")
         print(nt, file=sys.stderr)
     if not a.skip_fig4:
-        plot_fig4(rows, a.fixations, a.sensors, a.fig4_methods,
+        plot_fig4(rows, a.fixations, fig4_sensors, a.fig4_methods,
                   os.path.join(a.out, "fig4_sample_complexity.png"))
     for r in rows:
         for s, ang in r["angles"].items():

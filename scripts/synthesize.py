@@ -82,8 +82,9 @@ def choose_weights(root, sensor, methods, samples, eps_grid, nu_grid, seed, epis
 
 
 def ship_cell(root, sensor, fixation, method, samples, datasets, epsilon, seed, out_dir, command, episodes,
-              nu=1.0):
-    trajs = load(root, sensor, fixation)
+              nu=1.0, data_sensor=None):
+    data_sensor = data_sensor or sensor
+    trajs = load(root, data_sensor, fixation)
     budget = min(samples, total_samples(trajs))
     runs = []
     for k in range(datasets):
@@ -109,7 +110,7 @@ def ship_cell(root, sensor, fixation, method, samples, datasets, epsilon, seed, 
               "mean_reward_all_datasets": rewards,
               "mean_reward_quartiles": [float(np.percentile(rewards, q)) for q in (25, 50, 75)],
               "eval_episodes": episodes, "model": model.to_dict(),
-              "bags": os.path.relpath(cell_bags(root, sensor, fixation), ROOT),
+              "bags": os.path.relpath(cell_bags(root, data_sensor, fixation), ROOT), "data_sensor": data_sensor,
               "seed": seed, "command": command}
     path = os.path.join(out_dir, os.path.basename(controller_path(sensor, fixation, method)))
     save_controller(path, d.K, record)
@@ -130,6 +131,9 @@ def main(argv=None) -> int:
                          "with epsilon at l0 = 1.0; needs --epsilon auto)")
     ap.add_argument("--noise-weight-grid", type=float, nargs="+", default=list(NOISE_WEIGHT_GRID))
     ap.add_argument("--eval-episodes", type=int, default=20, help="episodes scoring each controller")
+    ap.add_argument("--data-sensor", choices=("true", "depth", "rgb"), default=None,
+                    help="identify on that sensor's bags instead of the cell's own (e.g. true: a design from "
+                         "true-z data, scored and shipped for an image cell; the record's data_sensor says so)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--out", default=CONTROLLER_DIR)
@@ -151,11 +155,14 @@ def main(argv=None) -> int:
     results = []
     for sensor in a.sensors:
         for f in a.fixations:
-            if not os.path.isdir(cell_bags(a.bags_root, sensor, f)):
-                ap.error(f"no recorded data for {sensor} l0={f}: run python scripts/collect_sysid.py "
-                         f"--fixations {f:g} --sensors {sensor}")
+            data = a.data_sensor or sensor
+            if not os.path.isdir(cell_bags(a.bags_root, data, f)):
+                ap.error(f"no recorded data for {data} l0={f}: run python scripts/collect_sysid.py "
+                         f"--fixations {f:g} --sensors {data}")
         nu = 1.0 if a.noise_weight == "auto" else float(a.noise_weight)
         if a.epsilon == "auto":
+            if a.data_sensor:
+                ap.error("--data-sensor needs --epsilon (and --noise-weight) given as numbers")
             if sensor not in chosen:
                 nu_grid = a.noise_weight_grid if a.noise_weight == "auto" else [nu]
                 eps, nu_best, scores = choose_weights(a.bags_root, sensor, a.methods, a.samples, a.epsilon_grid,
@@ -176,7 +183,7 @@ def main(argv=None) -> int:
         for f in a.fixations:
             for method in a.methods:
                 path, rec = ship_cell(a.bags_root, sensor, f, method, a.samples, a.datasets, eps,
-                                      a.seed, a.out, command, a.eval_episodes, nu)
+                                      a.seed, a.out, command, a.eval_episodes, nu, a.data_sensor)
                 print(f"{method:9s} {sensor:5s} l0={f:.2f} eps={eps:g} nu={nu:g}: gamma {rec['gamma']:.1f}  "
                       f"||T|| {rec['hinf_T']:.3f} (bound {rec['bound']:.3f})  reward "
                       f"{rec['score']['mean_reward']:.0f} (datasets' median {rec['mean_reward_quartiles'][1]:.0f})"
