@@ -300,6 +300,9 @@ def main(argv=None) -> int:
     ap.add_argument("--noise-episodes", type=int, default=20, help="closed-loop noise: episodes per sigma")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend (see Perception)
     fig4_sensors = a.fig4_sensors or a.sensors
     os.makedirs(a.out, exist_ok=True)
     cache = Cache(os.path.join(a.out, "cache.jsonl"))

@@ -138,6 +138,9 @@ def main(argv=None) -> int:
     ap.add_argument("--bags-root", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--out", default=CONTROLLER_DIR)
     a = ap.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend (see Perception)
     if a.samples < 100 or a.datasets < 1:
         ap.error("--samples must be >= 100 and --datasets >= 1")
     if a.noise_weight == "auto" and a.epsilon != "auto":
