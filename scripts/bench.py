@@ -49,7 +49,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from cartpole_control.rollout import env_episodes, shipped_controller  # noqa: E402
-from cartpole_control.sac import SacController, policy_path  # noqa: E402
+from cartpole_control.sac import DEFAULT_FORCES, SacController, policy_path  # noqa: E402
 from cartpole_perception.estimator import FixationEstimator  # noqa: E402
 from cartpole_sim.graph import GraphSpec, run_graph  # noqa: E402
 from cartpole_sim.simulation import Simulation  # noqa: E402
@@ -67,7 +67,7 @@ def sac_policy(sensor: str, l0: float, tmpdir: str) -> tuple[str, bool]:
         from cartpole_control.sac_networks import make_sac
         from cartpole_control.z_history_env import WithState, ZHistoryEnv
 
-        env = ZHistoryEnv("true", l0)
+        env = ZHistoryEnv("true", l0, forces=DEFAULT_FORCES)  # the observation the SAC node requires
         make_sac(WithState(env), "true", [1.0] * 4, seed=0, buffer_size=1, learning_starts=0).save(path)
         env.close()
     return path, False
