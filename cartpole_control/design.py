@@ -67,9 +67,10 @@ EVAL_SEED = 12345  # episodes for choosing epsilon and the shipped dataset (swee
 
 
 def score(K, fixation_m: float, sensor: str, episodes: int = 20, seed: int = EVAL_SEED,
-          estimator: FixationEstimator | None = None) -> dict:
-    """Mean reward and success rate of controller K in-process, `sensor` perception."""
-    sim = Simulation(fixation_m=fixation_m, seed=seed, render=() if sensor == "true" else (sensor,))
+          estimator: FixationEstimator | None = None, params: CartpoleParams = CartpoleParams()) -> dict:
+    """Mean reward and success rate of controller K in-process, `sensor` perception, on the
+    plant of `params` (its pole model)."""
+    sim = Simulation(params, fixation_m=fixation_m, seed=seed, render=() if sensor == "true" else (sensor,))
     try:
         est = estimator or FixationEstimator(sensor, fixation_m)
         ctrl = HinfController(K.A, K.B, K.C, K.D, sim.params.force_limit_n)
@@ -81,9 +82,10 @@ def score(K, fixation_m: float, sensor: str, episodes: int = 20, seed: int = EVA
 
 
 def max_angle(K, fixation_m: float, sensor: str, iterations: int = 10,
-              estimator: FixationEstimator | None = None) -> float:
-    """Maximum stabilized initial angle [deg] of controller K, in-process with `sensor`."""
-    sim = Simulation(fixation_m=fixation_m, render=() if sensor == "true" else (sensor,))
+              estimator: FixationEstimator | None = None, params: CartpoleParams = CartpoleParams()) -> float:
+    """Maximum stabilized initial angle [deg] of controller K, in-process with `sensor`, on the
+    plant of `params`."""
+    sim = Simulation(params, fixation_m=fixation_m, render=() if sensor == "true" else (sensor,))
     try:
         est = estimator or FixationEstimator(sensor, fixation_m)
         ctrl = HinfController(K.A, K.B, K.C, K.D, sim.params.force_limit_n)

@@ -13,8 +13,9 @@ import os
 
 import numpy as np
 
+from cartpole_sim.cells import DEFAULT_POLE_MODEL, METHODS, check_same_plant, hinf_file
+
 CONTROLLER_DIR = os.path.join(os.path.dirname(__file__), "controllers")
-METHODS = ("fullstate", "arxhk", "n4sid")
 # What the graph uses by default: per cell, the shipped controller (of any identification
 # method) with the best validation score recorded by scripts/synthesize.py (mean reward on
 # the scoring episodes, seed design.EVAL_SEED, never a sweep's seeds). Every method ships and
@@ -23,24 +24,26 @@ DEFAULT_METHOD = "best"
 
 
 def controller_path(sensor: str, fixation_m: float, method: str = DEFAULT_METHOD,
-                    directory: str = CONTROLLER_DIR) -> str:
-    """Where the shipped controller for (sensor, l0, identification method) lives.
+                    directory: str = CONTROLLER_DIR, pole_model: str = DEFAULT_POLE_MODEL) -> str:
+    """Where the shipped controller for (sensor, l0, identification method, pole model) lives
+    (cells.hinf_file: hinf_<method>_<sensor>_l0_<l0>[_rod].json).
 
     method "best" picks among the cell's shipped files the one of highest recorded score; with
     none shipped it names the N4SID path (which then does not exist).
     """
     if method == "best":
-        return best_controller_path(sensor, fixation_m, directory)
+        return best_controller_path(sensor, fixation_m, directory, pole_model)
     if method not in METHODS:
         raise ValueError(f"method must be 'best' or one of {METHODS}, got {method!r}")
-    return os.path.join(directory, f"hinf_{method}_{sensor}_l0_{fixation_m:.2f}.json")
+    return os.path.join(directory, hinf_file(method, sensor, fixation_m, pole_model))
 
 
-def best_controller_path(sensor: str, fixation_m: float, directory: str = CONTROLLER_DIR) -> str:
+def best_controller_path(sensor: str, fixation_m: float, directory: str = CONTROLLER_DIR,
+                         pole_model: str = DEFAULT_POLE_MODEL) -> str:
     """The cell's shipped controller with the best recorded score (ties: first in METHODS)."""
     best, best_score = None, -1.0
     for m in METHODS:
-        path = controller_path(sensor, fixation_m, m, directory)
+        path = controller_path(sensor, fixation_m, m, directory, pole_model)
         try:
             with open(path) as f:
                 score = float(json.load(f).get("score", {}).get("mean_reward", 0.0))
@@ -48,7 +51,7 @@ def best_controller_path(sensor: str, fixation_m: float, directory: str = CONTRO
             continue
         if score > best_score:
             best, best_score = path, score
-    return best or controller_path(sensor, fixation_m, "n4sid", directory)
+    return best or controller_path(sensor, fixation_m, "n4sid", directory, pole_model)
 
 
 class HinfController:
@@ -64,9 +67,14 @@ class HinfController:
         self.x = np.zeros(n)
 
     @classmethod
-    def from_file(cls, path: str, force_limit_n: float = 10.0) -> "HinfController":
+    def from_file(cls, path: str, force_limit_n: float = 10.0,
+                  pole_model: str | None = None) -> "HinfController":
+        """Load a saved controller; with pole_model, refuse (ValueError) one whose record says it
+        was synthesized for the other plant."""
         with open(path) as f:
             d = json.load(f)
+        if pole_model is not None:
+            check_same_plant(d, pole_model, path)
         k = d["controller"]
         return cls(k["A"], k["B"], k["C"], k["D"], force_limit_n)
 

@@ -3,11 +3,14 @@
 Parameters: ``controller_path`` (a JSON file from scripts/synthesize.py), or ``sensor``,
 ``fixation`` and ``method`` (best | fullstate | arxhk | n4sid) to pick the shipped one
 (cartpole_control/controllers/hinf_<method>_<sensor>_l0_<l0>.json; "best": the cell's
-best-scoring one, see hinf.DEFAULT_METHOD); ``force_limit`` [N].
+best-scoring one, see hinf.DEFAULT_METHOD); ``pole_model`` (point_mass | uniform_rod: the
+plant the cell simulates; a rod cell's files end in ``_rod``, and a controller whose record
+names the other plant is refused with exit code 2); ``force_limit`` [N].
 """
 import os
 import sys
 
+from cartpole_sim.cells import DEFAULT_POLE_MODEL, check_pole_model
 from cartpole_sim.model import check_fixation
 
 from .controller_node import run
@@ -20,15 +23,19 @@ def make(node) -> HinfController:
     node.declare_parameter("fixation", 1.0)
     node.declare_parameter("method", DEFAULT_METHOD)
     node.declare_parameter("force_limit", 10.0)
+    node.declare_parameter("pole_model", DEFAULT_POLE_MODEL)
     g = lambda name: node.get_parameter(name).value  # noqa: E731
     sensor = "true" if g("sensor") is True else str(g("sensor"))
-    path = g("controller_path") or controller_path(sensor, check_fixation(g("fixation")), g("method"))
+    pole = check_pole_model(g("pole_model"))
+    path = g("controller_path") or controller_path(sensor, check_fixation(g("fixation")), g("method"),
+                                                   pole_model=pole)
     if not os.path.exists(path):
         raise FileNotFoundError(
             f"no H-infinity controller at {path}. Make it with: python scripts/synthesize.py "
             f"--fixations {g('fixation'):g} --sensors {sensor} --methods "
-            f"{'n4sid' if g('method') == 'best' else g('method')}")
-    return HinfController.from_file(path, g("force_limit"))
+            f"{'n4sid' if g('method') == 'best' else g('method')}"
+            + (f" --pole-model {pole}" if pole != DEFAULT_POLE_MODEL else ""))
+    return HinfController.from_file(path, g("force_limit"), pole_model=pole)
 
 
 def main(args=None) -> int:

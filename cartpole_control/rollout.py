@@ -25,17 +25,18 @@ def evaluate(sim: Simulation, controller, estimator, episodes: int) -> dict:
     return {**score(rewards, sim.rules.max_steps), "rewards": rewards}
 
 
-def shipped_controller(controller: str, sensor: str, fixation_m: float):
+def shipped_controller(controller: str, sensor: str, fixation_m: float, pole_model: str = "point_mass"):
     """The controller the graph's node would load for the cell: 'hinf' (hinf.py's default
-    method) or 'sac' (the shipped policy)."""
+    method) or 'sac' (the shipped policy), of the cell's pole model."""
     if controller == "hinf":
         from .hinf import HinfController, controller_path
 
-        return HinfController.from_file(controller_path(sensor, fixation_m))
+        return HinfController.from_file(controller_path(sensor, fixation_m, pole_model=pole_model),
+                                        pole_model=pole_model)
     if controller == "sac":
         from .sac import SacController, policy_path
 
-        return SacController.load(policy_path(sensor, fixation_m))
+        return SacController.load(policy_path(sensor, fixation_m, pole_model), pole_model=pole_model)
     raise ValueError(f"controller must be 'hinf' or 'sac', got {controller!r}")
 
 

@@ -13,9 +13,12 @@ or "z+uK" (and the last K forces).
 """
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
+
+from cartpole_sim.cells import DEFAULT_POLE_MODEL, check_same_plant, sac_file
 
 from .z_history import HISTORY, ForceHistory, ZHistory
 
@@ -23,8 +26,9 @@ POLICY_DIR = os.path.join(os.path.dirname(__file__), "policies")
 DEFAULT_FORCES = 10  # K: the shipped policies read the last 10 forces beside the z history (README, SAC)
 
 
-def policy_path(sensor: str, fixation_m: float) -> str:
-    return os.path.join(POLICY_DIR, f"sac_{sensor}_l0_{fixation_m:.2f}.zip")
+def policy_path(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
+    """The shipped policy of a cell (cells.sac_file: sac_<sensor>_l0_<l0>[_rod].zip)."""
+    return os.path.join(POLICY_DIR, sac_file(sensor, fixation_m, pole_model))
 
 
 def history_length(observation_space) -> int | None:
@@ -74,10 +78,19 @@ class SacController:
 
     @classmethod
     def load(cls, path: str, force_limit_n: float = 10.0, history: int = HISTORY,
-             observation: str | None = None) -> "SacController":
-        """The policy at `path`; with `observation` ("z", "z+uK") it must read exactly that."""
+             observation: str | None = None, pole_model: str | None = None) -> "SacController":
+        """The policy at `path`; with `observation` ("z", "z+uK") it must read exactly that, with
+        `pole_model` its metadata (the .json beside it; none: a point-mass policy) must name that
+        plant."""
         if not os.path.exists(path):
             raise FileNotFoundError(f"no SAC policy at {path}. Train it with: python scripts/train_sac.py ...")
+        if pole_model is not None:
+            meta = os.path.splitext(path)[0] + ".json"
+            record = {}
+            if os.path.exists(meta):
+                with open(meta) as f:
+                    record = json.load(f)
+            check_same_plant(record, pole_model, path)
         from stable_baselines3 import SAC
 
         try:

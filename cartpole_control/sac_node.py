@@ -4,7 +4,9 @@ Parameters: ``policy_path`` (an SB3 .zip from scripts/train_sac.py), or ``sensor
 ``fixation`` to pick the shipped one (cartpole_control/policies/sac_<sensor>_l0_<l0>.zip);
 ``force_limit`` [N]; ``observation``: what the policy must read, "z+u10" (the shipped
 policies: the z history and the last 10 forces the node sent) or "z" (the z history alone,
-Appendix F; ablation policies), and a policy trained on another observation is refused. The
+Appendix F; ablation policies), and a policy trained on another observation is refused; ``pole_model``
+(point_mass | uniform_rod: the plant the cell simulates; a rod cell's policy ends in ``_rod``,
+and a policy whose metadata names the other plant is refused). The
 histories are cleared at every episode start; actions are the policy's mean (deterministic
 evaluation). A missing or incompatible policy exits with code 2.
 """
@@ -12,6 +14,7 @@ import sys
 
 import torch
 
+from cartpole_sim.cells import DEFAULT_POLE_MODEL, check_pole_model
 from cartpole_sim.model import check_fixation
 
 from .controller_node import run
@@ -24,11 +27,13 @@ def make(node) -> SacController:
     node.declare_parameter("fixation", 1.0)
     node.declare_parameter("force_limit", 10.0)
     node.declare_parameter("observation", DEFAULT_OBSERVATION)
+    node.declare_parameter("pole_model", DEFAULT_POLE_MODEL)
     g = lambda name: node.get_parameter(name).value  # noqa: E731
     sensor = "true" if g("sensor") is True else str(g("sensor"))
+    pole = check_pole_model(g("pole_model"))
     torch.set_num_threads(1)
-    return SacController.load(g("policy_path") or policy_path(sensor, check_fixation(g("fixation"))),
-                              g("force_limit"), observation=str(g("observation")))
+    return SacController.load(g("policy_path") or policy_path(sensor, check_fixation(g("fixation")), pole),
+                              g("force_limit"), observation=str(g("observation")), pole_model=pole)
 
 
 def main(args=None) -> int:

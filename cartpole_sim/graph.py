@@ -190,7 +190,7 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
              "fixation_readers": 1 + bool(spec.bag),
              "stats_path": os.path.join(workdir, "perception_stats.json")})
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
-    if spec.controller == "lqr":
+    if spec.controller in ("lqr", "hinf", "sac"):  # the model-based and the shipped controllers
         ctrl["pole_model"] = spec.pole_model
     if spec.controller in ("hinf", "sac"):
         ctrl.setdefault("sensor", spec.sensor)

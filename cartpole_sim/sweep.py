@@ -1,6 +1,6 @@
 """Evaluation sweeps: a grid of cells, each run through the ROS graph, recorded, scored from its bag.
 
-A cell is (fixation l0, sensor, controller, seed). ``run_cell`` starts the cell's graph in
+A cell is (fixation l0, sensor, controller, seed, pole model). ``run_cell`` starts the cell's graph in
 lockstep on its own ROS_DOMAIN_ID (discovery kept on this host, so parallel cells do not hear
 each other), records it to ``<bag root>/<cell>/`` and scores it from that bag's episode events:
 mean reward (steps survived), success rate (reached 500 steps), reward percentiles 25/50/75,
@@ -21,11 +21,14 @@ from dataclasses import asdict, dataclass
 from itertools import product
 
 from .bags.reader import BagReader
+from .cells import DEFAULT_POLE_MODEL, cell_name
 from .episode import score
 from .graph import GraphSpec, run_graph
 
 BACKENDS = ("local", "ray")
-DOMAIN_BASE, DOMAIN_SPAN = 100, 130  # ROS_DOMAIN_IDs 100..229 for the cells of a sweep
+# ROS_DOMAIN_IDs 1..101 for the cells of a sweep: ROS 2 documents 0-101 as safe on Linux (higher
+# ids can collide with ephemeral ports); 0 is left to interactive use.
+DOMAIN_BASE, DOMAIN_SPAN = 1, 101
 
 
 @dataclass(frozen=True)
@@ -35,16 +38,19 @@ class Cell:
     controller: str
     seed: int
     episodes: int
+    pole_model: str = DEFAULT_POLE_MODEL
 
     @property
     def key(self) -> str:
-        return f"{self.controller}_{self.sensor}_l0_{self.fixation:.2f}_seed{self.seed}"
+        """<controller>_<cell name>_seed<seed> (cells.cell_name: a rod cell ends in _rod)."""
+        return f"{self.controller}_{cell_name(self.sensor, self.fixation, self.pole_model)}_seed{self.seed}"
 
 
-def grid(fixations, sensors, controllers, seeds, episodes: int) -> list[Cell]:
-    """The cells of the sweep, in a fixed order (fixation, sensor, controller, seed)."""
-    return [Cell(float(f), s, c, int(seed), int(episodes))
-            for f, s, c, seed in product(fixations, sensors, controllers, seeds)]
+def grid(fixations, sensors, controllers, seeds, episodes: int,
+         pole_models=(DEFAULT_POLE_MODEL,)) -> list[Cell]:
+    """The cells of the sweep, in a fixed order (pole model, fixation, sensor, controller, seed)."""
+    return [Cell(float(f), s, c, int(seed), int(episodes), pm)
+            for pm, f, s, c, seed in product(pole_models, fixations, sensors, controllers, seeds)]
 
 
 def rewards_from_bag(bag_dir: str) -> list[int]:
@@ -67,7 +73,7 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False
         shutil.rmtree(bag)
     os.makedirs(os.path.dirname(bag), exist_ok=True)
     spec = GraphSpec(controller=cell.controller, sensor=cell.sensor, fixation=cell.fixation,
-                     episodes=cell.episodes, seed=cell.seed, domain_id=domain_id, bag=bag,
+                     pole_model=cell.pole_model, episodes=cell.episodes, seed=cell.seed, domain_id=domain_id, bag=bag,
                      bag_images=bag_images,
                      sim_params={"progress_path": progress_path} if progress_path else {})
     t0 = time.monotonic()
@@ -142,6 +148,9 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
     done = store.load()
     todo = [(i, c) for i, c in enumerate(cells) if c.key not in done]
     workers = max(1, workers or os.cpu_count() or 1)
+    if workers > DOMAIN_SPAN:
+        raise ValueError(f"{workers} parallel cells need more ROS_DOMAIN_IDs than the {DOMAIN_SPAN} "
+                         f"of {DOMAIN_BASE}..{DOMAIN_BASE + DOMAIN_SPAN - 1}; use at most {DOMAIN_SPAN} workers")
     bag_root = os.path.abspath(bag_root or os.path.join(out_dir, "bags"))
     args = [(c, bag_root, DOMAIN_BASE + i % DOMAIN_SPAN, bag_images, timeout_s, _progress_file(c))
             for i, c in todo]

@@ -11,6 +11,7 @@ The paper collected 3,000 runs per setting. The last stdout line is a JSON list 
 Examples:
   python scripts/collect_sysid.py --fixations 1.0 --sensors true --episodes 3000
   python scripts/collect_sysid.py --fixations 1.0 0.9 0.8 0.7 --sensors depth rgb --episodes 1000
+  python scripts/collect_sysid.py --fixations 1.0 0.9 0.8 0.7 --sensors true --episodes 1500 --pole-model uniform_rod
 """
 from __future__ import annotations
 
@@ -27,11 +28,13 @@ sys.path.insert(0, ROOT)
 from tqdm import tqdm  # noqa: E402
 
 from cartpole_sim.bags.reader import BagReader  # noqa: E402
+from cartpole_sim.cells import cell_name  # noqa: E402
 from cartpole_sim.graph import GraphError, GraphSpec, run_graph  # noqa: E402
+from cartpole_sim.model import POLE_MODELS  # noqa: E402
 
 
-def cell_dir(out: str, sensor: str, fixation: float) -> str:
-    return os.path.join(out, f"{sensor}_l0_{fixation:.2f}")
+def cell_dir(out: str, sensor: str, fixation: float, pole_model: str = "point_mass") -> str:
+    return os.path.join(out, cell_name(sensor, fixation, pole_model))
 
 
 def part_complete(path: str, episodes: int) -> bool:
@@ -42,8 +45,8 @@ def part_complete(path: str, episodes: int) -> bool:
 
 
 def collect_cell(out: str, sensor: str, fixation: float, episodes: int, part_episodes: int,
-                 seed: int, domain_id: int, bar) -> dict:
-    cdir = cell_dir(out, sensor, fixation)
+                 seed: int, domain_id: int, bar, pole_model: str = "point_mass") -> dict:
+    cdir = cell_dir(out, sensor, fixation, pole_model)
     os.makedirs(cdir, exist_ok=True)
     parts = (episodes + part_episodes - 1) // part_episodes
     steps, wall = 0, 0.0
@@ -55,17 +58,17 @@ def collect_cell(out: str, sensor: str, fixation: float, episodes: int, part_epi
             continue
         shutil.rmtree(path, ignore_errors=True)  # a part cut short is recorded again whole
         spec = GraphSpec(controller="excitation", sensor=sensor, fixation=fixation, episodes=n,
-                         seed=seed * 100003 + k, domain_id=domain_id, bag=path)
+                         pole_model=pole_model, seed=seed * 100003 + k, domain_id=domain_id, bag=path)
         t0 = time.monotonic()
         result = run_graph(spec, timeout_s=60 + 2.0 * n * (5 if sensor != "true" else 1))
         wall += time.monotonic() - t0
         steps += result["steps"]
         bar.update(n)
     with open(os.path.join(cdir, "collection.json"), "w") as f:
-        json.dump({"sensor": sensor, "fixation": fixation, "episodes": episodes, "parts": parts,
+        json.dump({"sensor": sensor, "fixation": fixation, "pole_model": pole_model, "episodes": episodes, "parts": parts,
                    "part_episodes": part_episodes, "seed": seed, "excitation_n": 10.0,
                    "command": " ".join(["python", "scripts/collect_sysid.py"] + sys.argv[1:])}, f, indent=1)
-    return {"fixation": fixation, "sensor": sensor, "episodes": episodes, "dir": cdir,
+    return {"fixation": fixation, "sensor": sensor, "pole_model": pole_model, "episodes": episodes, "dir": cdir,
             "new_steps": steps, "steps_per_s": steps / wall if wall else None}
 
 
@@ -75,6 +78,9 @@ def main(argv=None) -> int:
     ap.add_argument("--sensors", nargs="+", choices=("true", "depth", "rgb"), default=["true"])
     ap.add_argument("--episodes", type=int, default=3000, help="runs per cell (paper: 3,000)")
     ap.add_argument("--part-episodes", type=int, default=250, help="episodes per recorded part")
+    ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",
+                    help="the simulated pole (uniform_rod: the paper's PyBullet plant); rod cells are "
+                         "recorded to OUT/<sensor>_l0_<l0>_rod/")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=os.path.join(ROOT, "bags", "sysid"))
     ap.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
@@ -89,7 +95,7 @@ def main(argv=None) -> int:
         for f, s in cells:
             try:
                 results.append(collect_cell(a.out, s, f, a.episodes, a.part_episodes, a.seed,
-                                            a.domain_id, bar))
+                                            a.domain_id, bar, a.pole_model))
             except GraphError as e:
                 print(f"collect_sysid: {s} l0={f}: {e}", file=sys.stderr)
                 return 1

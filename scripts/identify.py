@@ -6,11 +6,13 @@ Methods: fullstate (least squares for (A, B) from the full state, C = [1, 0, l0,
 set of whole trajectories holding exactly --samples samples (paper budgets: 100, 1,000,
 5,000, 10,000, 15,000, 20,000), drawn with seed --seed + dataset index. Models are written as
 JSON to OUT/<method>_<sensor-or-bag>_l0_<l0>_s<samples>_d<k>.json with their provenance; the
-poles and zeros are printed beside the analytic ones of the ZOH linearization. The last stdout
-line is a JSON list of the models.
+poles and zeros are printed beside the analytic ones of the ZOH linearization of --pole-model
+(default: the plant the bags' cell names, <sensor>_l0_<l0>_rod for the uniform rod). The last
+stdout line is a JSON list of the models.
 
 Example:
   python scripts/identify.py --bags bags/sysid/true_l0_1.00 --fixation 1.0 --method arxhk --samples 20000
+  python scripts/identify.py --bags bags/sysid/true_l0_0.70_rod --fixation 0.7 --method n4sid
 """
 from __future__ import annotations
 
@@ -27,6 +29,18 @@ import numpy as np  # noqa: E402
 from cartpole_control.design import METHODS, identify  # noqa: E402
 from cartpole_control.limits import poles_and_zeros  # noqa: E402
 from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
+from cartpole_sim.cells import PLANT_SUFFIX, parse_cell_name  # noqa: E402
+from cartpole_sim.model import POLE_MODELS, CartpoleParams  # noqa: E402
+
+
+def bag_cell(path: str) -> tuple[str, str | None]:
+    """(sensor or bag name, pole model or None) from a collect_sysid.py cell directory's name."""
+    name = os.path.basename(os.path.normpath(path))
+    try:
+        sensor, _, pole = parse_cell_name(name)
+        return sensor, pole
+    except ValueError:
+        return name.split("_l0_")[0], None
 
 
 def fmt(roots) -> str:
@@ -41,6 +55,8 @@ def main(argv=None) -> int:
     ap.add_argument("--method", choices=METHODS, default="arxhk")
     ap.add_argument("--samples", type=int, nargs="+", default=[20000], help="sample budgets")
     ap.add_argument("--datasets", type=int, default=1, help="random datasets per budget (paper: 7)")
+    ap.add_argument("--pole-model", choices=POLE_MODELS, default=None,
+                    help="the plant of the analytic poles and zeros (default: the one the bags' cell names)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=os.path.join(ROOT, "data", "sysid_models"))
     a = ap.parse_args(argv)
@@ -52,10 +68,14 @@ def main(argv=None) -> int:
         ap.error(str(e))
     have = total_samples(trajs)
     print(f"{len(trajs)} trajectories, {have} samples from {a.bags}", file=sys.stderr)
-    poles, zeros = poles_and_zeros(a.fixation)
-    print(f"analytic ZOH: poles {fmt(poles)} | zeros {fmt(zeros)}", file=sys.stderr)
+    tag, named = bag_cell(a.bags[0])
+    if a.pole_model and named and a.pole_model != named:
+        ap.error(f"--pole-model {a.pole_model}, but {a.bags[0]} was recorded on the {named} plant")
+    pole = a.pole_model or named or "point_mass"
+    poles, zeros = poles_and_zeros(a.fixation, CartpoleParams(pole_model=pole))
+    print(f"analytic ZOH ({pole}): poles {fmt(poles)} | zeros {fmt(zeros)}", file=sys.stderr)
     os.makedirs(a.out, exist_ok=True)
-    tag = os.path.basename(os.path.normpath(a.bags[0])).split("_l0_")[0]
+    tag += f"_l0_{a.fixation:.2f}{PLANT_SUFFIX[pole]}"
     out = []
     for samples in a.samples:
         if samples > have:
@@ -63,11 +83,13 @@ def main(argv=None) -> int:
         for k in range(a.datasets):
             m = identify(trajs, a.method, a.fixation, samples, a.seed + k)
             m.provenance["bags"] = [os.path.relpath(b, ROOT) for b in a.bags]
-            path = os.path.join(a.out, f"{a.method}_{tag}_l0_{a.fixation:.2f}_s{samples}_d{k}.json")
+            m.provenance["pole_model"] = pole
+            path = os.path.join(a.out, f"{a.method}_{tag}_s{samples}_d{k}.json")
             m.save(path)
             print(f"{a.method} {samples:>6} samples d{k}: poles {fmt(m.poles())} | zeros {fmt(m.zeros())}",
                   file=sys.stderr)
-            out.append({"path": path, "method": a.method, "fixation": a.fixation, "samples": samples,
+            out.append({"path": path, "method": a.method, "fixation": a.fixation, "pole_model": pole,
+                        "samples": samples,
                         "dataset": k, "poles": [[float(np.real(p)), float(np.imag(p))] for p in m.poles()],
                         "zeros": [[float(np.real(q)), float(np.imag(q))] for q in m.zeros()]})
     print(json.dumps(out))

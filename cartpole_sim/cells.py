@@ -1,0 +1,79 @@
+"""The cells of the study, and the one way to name what is made for a cell.
+
+A cell is what the paper's Tab. 1 indexes, plus the plant: a sensor (what the controller's z
+comes from: ``true`` the exact fixation depth, ``depth`` or ``rgb`` a CNN on that camera), a
+fixation height l0 [m], and the pole model the sim runs (``point_mass``, the paper's theory and
+our default, or ``uniform_rod``, what the paper's PyBullet ran; cartpole_sim/model.py).
+
+Every file made for a cell is named from ``cell_name``: ``<sensor>_l0_<l0:.2f>`` for the point
+mass, with ``_rod`` appended for the uniform rod, so a point-mass cell never picks up a rod
+file by name:
+
+  bags/sysid/<cell>/                                   scripts/collect_sysid.py
+  cartpole_control/controllers/hinf_<method>_<cell>.json   scripts/synthesize.py
+  cartpole_control/policies/sac_<cell>.zip             scripts/train_sac.py
+  cartpole_perception/models/<sensor>_l0_<l0:.2f>.pt   scripts/train_perception.py
+
+The CNNs are named without the plant: the rod and the point mass have the same geometry
+(only the pole's inertial block differs, cartpole_sim/urdf.py), so a camera image maps to the
+same z on both plants and one model serves both.
+"""
+from __future__ import annotations
+
+import re
+
+from .model import POLE_MODELS
+
+FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # the paper's l0 [m] (Tab. 1)
+SENSORS = ("true", "depth", "rgb")
+CONTROLLERS = ("hinf", "sac")  # the study's two controllers (the graph also runs zero, lqr, excitation)
+METHODS = ("fullstate", "arxhk", "n4sid")  # H-infinity's identification methods (Appendix D)
+DEFAULT_POLE_MODEL = "point_mass"
+PLANT_SUFFIX = {"point_mass": "", "uniform_rod": "_rod"}
+PLANT_LABEL = {"point_mass": "point mass", "uniform_rod": "uniform rod"}
+assert set(PLANT_SUFFIX) == set(POLE_MODELS)
+
+_NAME = re.compile(r"^(?P<sensor>[a-z]+)_l0_(?P<l0>\d+\.\d\d)(?P<rod>_rod)?$")
+
+
+def check_pole_model(pole_model: str) -> str:
+    if pole_model not in POLE_MODELS:
+        raise ValueError(f"pole model must be one of {POLE_MODELS}, got {pole_model!r}")
+    return pole_model
+
+
+def cell_name(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
+    """'<sensor>_l0_<l0:.2f>' (point mass) or '<sensor>_l0_<l0:.2f>_rod' (uniform rod)."""
+    return f"{sensor}_l0_{float(fixation_m):.2f}{PLANT_SUFFIX[check_pole_model(pole_model)]}"
+
+
+def parse_cell_name(name: str) -> tuple[str, float, str]:
+    """(sensor, l0, pole model) of a name made by cell_name; ValueError otherwise."""
+    m = _NAME.match(name)
+    if not m:
+        raise ValueError(f"{name!r} is not a cell name (<sensor>_l0_<l0>[_rod])")
+    return m["sensor"], float(m["l0"]), "uniform_rod" if m["rod"] else "point_mass"
+
+
+def hinf_file(method: str, sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
+    """File name of a shipped H-infinity controller."""
+    return f"hinf_{method}_{cell_name(sensor, fixation_m, pole_model)}.json"
+
+
+def sac_file(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
+    """File name of a shipped SAC policy."""
+    return f"sac_{cell_name(sensor, fixation_m, pole_model)}.zip"
+
+
+def recorded_pole_model(record: dict) -> str:
+    """The pole model a controller's or policy's metadata names (files made before the rod
+    existed name none: they are point-mass ones)."""
+    return record.get("pole_model", DEFAULT_POLE_MODEL)
+
+
+def check_same_plant(record: dict, pole_model: str, path: str) -> None:
+    """Raise ValueError if the metadata of the file at `path` was made for another plant."""
+    made_for = recorded_pole_model(record)
+    if made_for != pole_model:
+        raise ValueError(f"{path} was made for the {made_for} pole, not for this cell's {pole_model}; "
+                         f"pick the file of this plant (pole_model:={made_for} to run that one)")

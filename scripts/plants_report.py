@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""The uniform rod (the paper's simulated pole) beside the point mass (its theory), against Tab. 1.
+
+Reads the point-mass sweep (--point-mass, default reports/sweep/results.json) and the rod sweep
+(--rod, default reports/plants/rod/results.json) and writes OUT/plants.md, plants.json and
+plants.png (cartpole_control/plant_comparison.py): per cell the paper's, the rod's and the
+point mass's mean reward and success, each plant's Theorem 1 bound and the shipped H-infinity
+controller's ||T||inf, and the paper's trends per plant. With --run, the rod sweep's missing
+cells run first (100 episodes each through the graph, resumable; its shipped controllers and
+policies are the *_rod files), so one command regenerates everything:
+
+  python scripts/plants_report.py --run
+
+The rod's controllers and policies come from the same scripts with --pole-model uniform_rod:
+  python scripts/collect_sysid.py --fixations 1.0 0.9 0.8 0.7 --sensors true --episodes 1500 --pole-model uniform_rod
+  python scripts/synthesize.py --fixations 1.0 0.9 0.8 0.7 --sensors true --methods arxhk fullstate n4sid \\
+      --datasets 7 --epsilon auto --pole-model uniform_rod
+  python scripts/train_sac.py --fixations 1.0 0.9 0.8 0.7 --sensors true --pole-model uniform_rod
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from cartpole_control.plant_comparison import write_report  # noqa: E402
+from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS  # noqa: E402
+from cartpole_sim.sweep import grid  # noqa: E402
+from cartpole_sim.sweep_report import missing_models, run_and_report  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--point-mass", default=os.path.join("reports", "sweep", "results.json"),
+                    help="the point-mass sweep's results.json (scripts/sweep.py --out reports/sweep)")
+    ap.add_argument("--rod", default=os.path.join("reports", "plants", "rod", "results.json"),
+                    help="the rod sweep's results.json")
+    ap.add_argument("--out", default=os.path.join("reports", "plants"))
+    ap.add_argument("--run", action="store_true", help="run the rod sweep's missing cells first")
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true", "depth"],
+                    help="--run: the rod sweep's observations")
+    ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS))
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--workers", type=int, default=None)
+    a = ap.parse_args(argv)
+    if a.run:
+        cells = grid(a.fixations, a.sensors, list(CONTROLLERS), [0], a.episodes, ("uniform_rod",))
+        missing = missing_models(cells)
+        if missing:
+            print("plants_report: shipped rod files missing:\n  " + "\n  ".join(missing), file=sys.stderr)
+            return 2
+        rod_out = os.path.dirname(a.rod)
+        command = " ".join(["python", "scripts/plants_report.py"] + (argv if argv is not None else sys.argv[1:]))
+        try:
+            run_and_report(cells, rod_out, os.path.join(ROOT, "bags", "sweep", "plants_rod"), command,
+                           workers=a.workers)
+        except KeyboardInterrupt:
+            print(f"\nplants_report: interrupted; finished cells are in {rod_out}/cells.jsonl, rerun to resume",
+                  file=sys.stderr)
+            return 130
+    try:
+        rep = write_report(a.out, a.point_mass, a.rod)
+    except FileNotFoundError as e:
+        print(f"plants_report: {e}", file=sys.stderr)
+        return 2
+    print(open(os.path.join(a.out, "plants.md")).read(), file=sys.stderr)
+    print(json.dumps({"out": a.out, "rows": len(rep["rows"])}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
