@@ -14,7 +14,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    package_data={"cartpole_sim": ["fastdds.xml", "foxglove_layout.json"], "cartpole_perception": ["models/*.pt", "models/*.json"],
+    package_data={"cartpole_sim": ["fastdds.xml", "foxglove_layout.json", "paper_results.json", "paper_results.md"], "cartpole_perception": ["models/*.pt", "models/*.json"],
                   "cartpole_control": ["controllers/*.json", "policies/*.zip", "policies/*.json"]},
     install_requires=["setuptools"],
     zip_safe=False,

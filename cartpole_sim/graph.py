@@ -206,7 +206,6 @@ def graph_env(domain_id: int) -> dict:
     env.update({"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
                 "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp", "PYTHONUNBUFFERED": "1",
                 "FASTRTPS_DEFAULT_PROFILES_FILE": FASTDDS_PROFILE})
-    env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
     return env
 
 
@@ -284,7 +283,7 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
         interrupted = None
         try:
             for name, argv in cmds.items():
-                procs[name] = subprocess.Popen(argv, env=env, cwd=ROOT, stdin=subprocess.DEVNULL,
+                procs[name] = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL,
                                                stdout=out, stderr=out, start_new_session=True,
                                                preexec_fn=setup)
             while True:

@@ -1,10 +1,11 @@
-"""The paper's result tables, transcribed into reports/paper/results.json (from ../shared/paper/)."""
+"""The paper's result tables, transcribed into paper_results.json beside this module (package
+data; from ../shared/paper/, see paper_results.md)."""
 from __future__ import annotations
 
 import json
 import os
 
-PAPER = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "reports", "paper", "results.json")
+PAPER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "paper_results.json")
 
 
 def paper_tab1(path: str = PAPER) -> dict:

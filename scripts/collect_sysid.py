@@ -23,14 +23,13 @@ import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
-from tqdm import tqdm  # noqa: E402
+from tqdm import tqdm
 
-from cartpole_sim.bags.reader import BagReader  # noqa: E402
-from cartpole_sim.cells import cell_name  # noqa: E402
-from cartpole_sim.graph import GraphError, GraphSpec, run_graph  # noqa: E402
-from cartpole_sim.model import POLE_MODELS  # noqa: E402
+from cartpole_sim.bags.reader import BagReader
+from cartpole_sim.cells import cell_name
+from cartpole_sim.graph import GraphError, GraphSpec, run_graph
+from cartpole_sim.model import POLE_MODELS
 
 
 def cell_dir(out: str, sensor: str, fixation: float, pole_model: str = "point_mass") -> str:

@@ -15,13 +15,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from cartpole_control.limits import DISCRETIZATIONS, limits_table  # noqa: E402
-from cartpole_sim.model import POLE_MODELS  # noqa: E402
+from cartpole_control.limits import DISCRETIZATIONS, limits_table
+from cartpole_sim.model import POLE_MODELS
 
 
 def fmt(values) -> str:

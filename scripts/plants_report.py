@@ -25,12 +25,11 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
-from cartpole_control.plant_comparison import write_report  # noqa: E402
-from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS  # noqa: E402
-from cartpole_sim.sweep import grid  # noqa: E402
-from cartpole_sim.sweep_report import missing_models, run_and_report  # noqa: E402
+from cartpole_control.plant_comparison import write_report
+from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS
+from cartpole_sim.sweep import grid
+from cartpole_sim.sweep_report import missing_models, run_and_report
 
 
 def main(argv=None) -> int:

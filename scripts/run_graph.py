@@ -28,12 +28,10 @@ import json
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from cartpole_sim.graph import (CONTROLLERS, GraphError, GraphInterrupted, GraphSpec,  # noqa: E402
+from cartpole_sim.graph import (CONTROLLERS, GraphError, GraphInterrupted, GraphSpec,
                                 raise_on_signals, run_graph)
-from cartpole_sim.live_view import PortInUse, check_port_free  # noqa: E402
-from cartpole_sim.model import POLE_MODELS  # noqa: E402
+from cartpole_sim.live_view import PortInUse, check_port_free
+from cartpole_sim.model import POLE_MODELS
 
 SENSORS = ("true", "depth", "rgb")
 

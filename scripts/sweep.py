@@ -36,12 +36,11 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
-from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS  # noqa: E402
-from cartpole_sim.model import POLE_MODELS  # noqa: E402
-from cartpole_sim.sweep import BACKENDS, grid  # noqa: E402
-from cartpole_sim.sweep_report import missing_models, run_and_report  # noqa: E402
+from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS
+from cartpole_sim.model import POLE_MODELS
+from cartpole_sim.sweep import BACKENDS, grid
+from cartpole_sim.sweep_report import missing_models, run_and_report
 
 
 def main(argv=None) -> int:

@@ -1,11 +1,8 @@
 import itertools
 import os
-import sys
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
 # ROS 2 documents domain ids 0-101 as safe on Linux (higher ones can collide with ephemeral
 # ports); the graphs of a test run are sequential, so ids are reused in a cycle.

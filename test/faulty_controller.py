@@ -8,17 +8,14 @@ answers to frames 1..6 are NaN, +inf, -inf, 1e9 (all to be rejected), 50 and -50
 clamped); frame 8 gets no answer at all (the sim's lockstep timeout must step on). All other
 frames get the oracle LQR's answer.
 """
-import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from geometry_msgs.msg import WrenchStamped
 
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
-
-from cartpole_control.controller_node import ControllerNode  # noqa: E402
-from cartpole_control.lqr import LqrController  # noqa: E402
-from cartpole_sim import protocol as proto  # noqa: E402
-from cartpole_sim.process import run_node  # noqa: E402
+from cartpole_control.controller_node import ControllerNode
+from cartpole_control.lqr import LqrController
+from cartpole_sim import protocol as proto
+from cartpole_sim.process import run_node
 
 BAD = [float("nan"), float("inf"), float("-inf"), 1e9, 50.0, -50.0]
 SILENT_FRAME = 8

@@ -9,17 +9,14 @@ controller, and sends only acks for episode + 1000 and episode - 1 instead. On S
 prints one JSON line: what it sent, by the kind the sim should count it as.
 """
 import json
-import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-
-from cartpole_sim import protocol as proto  # noqa: E402
-from cartpole_sim.process import run_node  # noqa: E402
+from cartpole_sim import protocol as proto
+from cartpole_sim.process import run_node
 
 
 class Forger(Node):

@@ -10,13 +10,11 @@ H-infinity true-z graph subscribes to, then wait for SIGTERM and print what was 
 Each publisher waits until it is matched before the burst, so every message can arrive.
 """
 import json
-import os
 import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 SHARE = {"force": 250, "ack": 150, "fixation": 250, "episode": 100, "joint_states": 250}
 

@@ -6,13 +6,11 @@ stamped len(bad) + 1 s) and the good image's true z.
 The good image is a sim render at a known pose; its true z is printed too.
 """
 import json
-import os
 import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def main(fixation: float) -> int:

@@ -5,13 +5,11 @@ was published. The process waits until every publisher has a subscriber (the rec
 publishes n messages per topic, and waits until all are acknowledged.
 """
 import math
-import os
 import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 TOPICS = ["/cartpole/joint_states", "/cartpole/camera/depth/image_raw", "/cartpole/fixation",
           "/cartpole/force", "/cartpole/episode"]

@@ -18,8 +18,7 @@ from cartpole_sim.bags.reader import BagReader, repair
 from cartpole_sim.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "test"))
-from publish_known import TOPICS, known_messages  # noqa: E402
+from publish_known import TOPICS, known_messages
 
 N_KNOWN = 80  # per topic: within the publishers' history depth, so a burst loses nothing
 

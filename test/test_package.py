@@ -1,4 +1,5 @@
 """The package installs the way colcon installs an ament_python package."""
+import json
 import os
 import subprocess
 import sys
@@ -43,3 +44,30 @@ def test_requirements_pin_every_dependency_exactly():
                  "pybullet", "control", "slycot", "numpy", "opencv-python-headless", "mcap",
                  "mcap-ros2-support", "gymnasium"):
         assert name in names, name
+
+
+def test_a_non_editable_install_runs_a_graph_and_a_report_outside_the_source_tree(tmp_path, domain_id):
+    """`pip install .` into a target directory, then, from a directory outside the checkout and
+    with the target first on the path, one sweep cell (an H-infinity graph episode through the
+    nodes, its controller and the paper's table read as package data) and its report."""
+    target, work = tmp_path / "site", tmp_path / "elsewhere"
+    work.mkdir()
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--target", str(target), ROOT], check=True, capture_output=True, timeout=600)
+    code = f"""
+import json, cartpole_sim, cartpole_control.hinf as hinf
+from cartpole_sim.sweep import grid
+from cartpole_sim.sweep_report import run_and_report
+assert cartpole_sim.__file__.startswith({str(target)!r}), cartpole_sim.__file__
+assert hinf.CONTROLLER_DIR.startswith({str(target)!r}), hinf.CONTROLLER_DIR
+rep = run_and_report(grid([1.0], ["true"], ["hinf"], [0], 2), "out", "bags", "installed", workers=1)
+print(json.dumps(rep["cells"]))
+"""
+    env = {**os.environ, "PYTHONPATH": str(target), "ROS_DOMAIN_ID": str(domain_id)}
+    p = subprocess.run([sys.executable, "-c", code], cwd=work, env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    cell = json.loads(p.stdout.strip().splitlines()[-1])[0]
+    assert cell["episodes"] == 2 and cell["mean_reward"] == 500.0, cell
+    assert cell["paper_mean_reward"] == 380.44 and cell["hinf_controller"]  # package data read
+    assert (work / "out" / "tab1.md").is_file() and not (tmp_path / "out").exists()
