@@ -69,6 +69,32 @@ def comparison_rows(cells: list[dict]) -> list[dict]:
     return rows
 
 
+def perception_error_by_plant(fixations, sensor: str = "depth", episodes: int = 5) -> list[dict]:
+    """The CNN's error [mm] along closed-loop episodes on each plant: the shipped true-z SAC
+    policy of that plant balances on the exact z while every frame is rendered and estimated
+    (cartpole_perception/evaluation.closed_loop_errors), so both plants are seen along their
+    own balancing trajectories. Shows whether one CNN per l0 serves both plants."""
+    import numpy as np
+    import torch
+
+    from cartpole_perception.estimator import FixationEstimator
+    from cartpole_perception.evaluation import closed_loop_errors
+
+    from .rollout import shipped_controller
+
+    torch.set_num_threads(1)
+    rows = []
+    for f in fixations:
+        est = FixationEstimator(sensor, f)
+        for pm in PLANTS:
+            runs = closed_loop_errors(est, shipped_controller("sac", "true", f, pm), episodes,
+                                      params=CartpoleParams(pole_model=pm))
+            err = np.concatenate([r["z_hat"] - r["z"] for r in runs]) * 1e3
+            rows.append({"sensor": sensor, "fixation": float(f), "pole_model": pm, "frames": int(err.size),
+                         "rmse_mm": float(np.sqrt(np.mean(err**2))), "max_abs_mm": float(np.max(np.abs(err)))})
+    return rows
+
+
 def plant_trends(cells: list[dict]) -> list[dict]:
     """The paper's trends checked on each plant's cells (each trend names its pole_model)."""
     return trends(cells)
@@ -80,7 +106,7 @@ def _fmt(entry: dict | None) -> str:
     return f"{entry['mean_reward']:.1f} ± {entry['stderr']:.1f} ({entry['success_rate']:.2f})"
 
 
-def markdown(rows: list[dict], checks: list[dict], sources: dict) -> str:
+def markdown(rows: list[dict], checks: list[dict], sources: dict, perception: list[dict] | None = None) -> str:
     lines = ["# The paper as it was run: uniform rod beside point mass", "",
              "Mean reward ± standard error (success rate), 100 episodes a cell through the graph. "
              "The paper's PyBullet simulated the uniform rod; its theory is for the point mass. "
@@ -108,6 +134,14 @@ def markdown(rows: list[dict], checks: list[dict], sources: dict) -> str:
         extra = f" ({'; '.join(t['exceptions'])})" if t["exceptions"] else ""
         lines.append(f"- {PLANT_LABEL[t['pole_model']]}, {t['controller']}: {t['trend']}: **{state}** "
                      f"over {t['checked']} comparisons{extra}")
+    if perception:
+        lines += ["", "## One CNN for both plants", "",
+                  "The rod and the point mass look the same to the camera (only the pole's inertia "
+                  "differs), so each l0 has one CNN. Its error along balancing episodes of each plant "
+                  f"(frames a cell in the table; the plant's own true-z SAC policy acting, seed 987654):", "",
+                  "| sensor | l0 | plant | frames | RMSE [mm] | max abs [mm] |", "|---|---|---|---|---|---|"]
+        lines += [f"| {p['sensor']} | {p['fixation']:.1f} | {PLANT_LABEL[p['pole_model']]} | {p['frames']} | "
+                  f"{p['rmse_mm']:.2f} | {p['max_abs_mm']:.2f} |" for p in perception]
     return "\n".join(lines) + "\n"
 
 
@@ -147,8 +181,10 @@ def plot(rows: list[dict], path: str) -> None:
     plt.close(fig)
 
 
-def write_report(out_dir: str, point_mass_results: str, rod_results: str) -> dict:
-    """Write OUT/plants.json, plants.md, plants.png from the two sweeps' results.json."""
+def write_report(out_dir: str, point_mass_results: str, rod_results: str,
+                 perception: list[dict] | None = None) -> dict:
+    """Write OUT/plants.json, plants.md, plants.png from the two sweeps' results.json, with the
+    rows of perception_error_by_plant if given (else those of an earlier plants.json)."""
     cells = load_cells(point_mass_results, rod_results)
     if not any(c["pole_model"] == "uniform_rod" for c in cells):
         raise FileNotFoundError(f"{rod_results} holds no uniform-rod cell: run the rod sweep "
@@ -158,10 +194,14 @@ def write_report(out_dir: str, point_mass_results: str, rod_results: str) -> dic
     rows = comparison_rows(cells)
     checks = plant_trends(cells)
     sources = {"point_mass": point_mass_results, "uniform_rod": rod_results}
+    previous = os.path.join(out_dir, "plants.json")
+    if perception is None and os.path.exists(previous):
+        with open(previous) as f:
+            perception = json.load(f).get("perception")
     os.makedirs(out_dir, exist_ok=True)
-    with open(os.path.join(out_dir, "plants.json"), "w") as f:
-        json.dump({"rows": rows, "trends": checks, "sources": sources}, f, indent=1)
+    with open(previous, "w") as f:
+        json.dump({"rows": rows, "trends": checks, "sources": sources, "perception": perception}, f, indent=1)
     with open(os.path.join(out_dir, "plants.md"), "w") as f:
-        f.write(markdown(rows, checks, sources))
+        f.write(markdown(rows, checks, sources, perception))
     plot(rows, os.path.join(out_dir, "plants.png"))
     return {"rows": rows, "trends": checks}

@@ -10,6 +10,7 @@ import torch
 
 from cartpole_sim.camera import Camera, CameraConfig
 from cartpole_sim.fixation import fixation_depth
+from cartpole_sim.model import CartpoleParams
 from cartpole_sim.physics import CartpoleWorld
 from cartpole_sim.simulation import Simulation
 
@@ -45,11 +46,13 @@ def fresh_poses(est: FixationEstimator, n: int, seed: int = EVAL_SEED) -> dict:
     return {"h": h, "theta": th, "z": z, "z_hat": z_hat, "infer_s": times}
 
 
-def closed_loop_errors(est: FixationEstimator, controller, episodes: int, seed: int = EVAL_SEED) -> list[dict]:
+def closed_loop_errors(est: FixationEstimator, controller, episodes: int, seed: int = EVAL_SEED,
+                       params: CartpoleParams = CartpoleParams()) -> list[dict]:
     """The perception error along closed-loop episodes: `controller` acts on the true z (so the
-    trajectory is the one a perfect sensor gives), every frame is rendered and the CNN's z_hat
-    recorded beside it. One dict per episode with arrays state (T, 4), z, z_hat."""
-    sim = Simulation(fixation_m=est.fixation_m, seed=seed, render=(est.sensor,))
+    trajectory is the one a perfect sensor gives) on the plant of `params`, every frame is
+    rendered and the CNN's z_hat recorded beside it. One dict per episode with arrays
+    state (T, 4), z, z_hat."""
+    sim = Simulation(params, fixation_m=est.fixation_m, seed=seed, render=(est.sensor,))
     out = []
     for _ in range(episodes):
         sim.start_episode()

@@ -9,7 +9,7 @@ controller's ||T||inf, and the paper's trends per plant. With --run, the rod swe
 cells run first (100 episodes each through the graph, resumable; its shipped controllers and
 policies are the *_rod files), so one command regenerates everything:
 
-  python scripts/plants_report.py --run
+  python scripts/plants_report.py --run --perception-episodes 5
 
 The rod's controllers and policies come from the same scripts with --pole-model uniform_rod:
   python scripts/collect_sysid.py --fixations 1.0 0.9 0.8 0.7 --sensors true --episodes 1500 --pole-model uniform_rod
@@ -26,7 +26,7 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-from cartpole_control.plant_comparison import write_report
+from cartpole_control.plant_comparison import perception_error_by_plant, write_report
 from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS
 from cartpole_sim.sweep import grid
 from cartpole_sim.sweep_report import missing_models, run_and_report
@@ -45,6 +45,9 @@ def main(argv=None) -> int:
     ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS))
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--perception-episodes", type=int, default=0,
+                    help="also measure the depth CNN's error along this many balancing episodes of each "
+                         "plant and l0 (0: keep the figures of an earlier plants.json)")
     a = ap.parse_args(argv)
     if a.run:
         cells = grid(a.fixations, a.sensors, list(CONTROLLERS), [0], a.episodes, ("uniform_rod",))
@@ -61,8 +64,10 @@ def main(argv=None) -> int:
             print(f"\nplants_report: interrupted; finished cells are in {rod_out}/cells.jsonl, rerun to resume",
                   file=sys.stderr)
             return 130
+    perception = (perception_error_by_plant(a.fixations, "depth", a.perception_episodes)
+                  if a.perception_episodes > 0 else None)
     try:
-        rep = write_report(a.out, a.point_mass, a.rod)
+        rep = write_report(a.out, a.point_mass, a.rod, perception)
     except FileNotFoundError as e:
         print(f"plants_report: {e}", file=sys.stderr)
         return 2
