@@ -1,4 +1,4 @@
-"""ROS 2 node around cartpole_sim.simulation.Simulation.
+"""ROS 2 node around cartpole_sim.simulation.Simulation: parameters and topics wired to plain parts.
 
 Publishes frames (JointState, /clock and, as asked, depth and RGB Images with CameraInfo),
 episode events, and steps on /cartpole/force in one of two modes:
@@ -14,11 +14,15 @@ episode events, and steps on /cartpole/force in one of two modes:
 With ``episodes`` > 0 the node exits after that many episodes, writing a JSON summary to
 ``summary_path`` if set; ``progress_path``, if set, holds {"episodes", "steps"} after every
 episode (for progress bars). See protocol.py for the reset protocol.
+
+The logic lives in plain classes, tested without ROS (test/test_sim_parts.py): the reset
+handshake (handshake.py), flow control with the recorders (recorder_flow.py), the frame clock
+and both stepping modes (stepping.py), the counters and the summary (loop_stats.py) and the
+timeouts (watchdog.py). This node declares the parameters, builds and publishes the messages,
+answers the graph queries and logs.
 """
 from __future__ import annotations
 
-import json
-import os
 import sys
 import time
 
@@ -33,13 +37,16 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from . import protocol as proto
 from .camera import CameraConfig
-from .episode import MAX_STEPS
+from .handshake import EpisodeHandshake
+from .loop_stats import LoopStats, RunInfo, write_json
 from .model import POLE_MODELS, CartpoleParams, check_fixation
 from .process import run_node
+from .recorder_flow import RecorderFlow
 from .simulation import REJECTED, Simulation
+from .stepping import FrameClock, LockstepWait, RealtimeSchedule
+from .watchdog import Timeouts, Watchdog
 
 MODES = ("lockstep", "realtime")
-START_REPEAT_S = 0.5  # an unacknowledged episode start is published again after this
 IMAGES = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
 
 
@@ -69,6 +76,9 @@ def image_msg(array: np.ndarray, encoding: str) -> Image:
 
 
 class SimNode(Node):
+    """The sim as a ROS node: parameters, topics and timers wired to the plain parts
+    (handshake.py, recorder_flow.py, stepping.py, loop_stats.py, watchdog.py)."""
+
     def __init__(self) -> None:
         super().__init__("cartpole_sim")
         P = Parameter.Type
@@ -105,24 +115,24 @@ class SimNode(Node):
         self.episodes_wanted = g("episodes")
         self.summary_path = g("summary_path")
         self.progress_path = g("progress_path")  # {"episodes", "steps"} after every episode
-        self.lockstep_timeout_s = g("lockstep_timeout_s")
-        self.startup_timeout_s = g("startup_timeout_s")
         self.wait_for_controllers = g("wait_for_controllers")
-        self.ack_timeout_s = g("ack_timeout_s")
         self.recorders = g("recorders")  # lockstep flow control: recorders whose progress we await
         # the graph is assembled once this many nodes (perception or oracle, recorders) hear us
         self.joint_state_subscribers = g("joint_state_subscribers")
         self.image_subscribers = {"depth": g("depth_subscribers"), "rgb": g("color_subscribers")}
-        self.flow_window = g("flow_window")  # frames a recorder may lag behind
-        self.recorded: dict[str, dict] = {}  # recorder name -> messages it wrote per topic
-        self.finishing = False  # episodes done; waiting for the recorders to hold everything
-        self.finish_wall = 0.0
-        self.held_frame = False  # a frame held back for a lagging recorder
-        self.recorder_stalled = False  # a recorder fell silent: frames go on without waiting for it
-        self.role_nodes: dict[str, set[str]] = {proto.CONTROLLER: set(), proto.RECORDER: set()}
-        self.handshakes_rejected = {"malformed": 0, "unknown_node": 0, "other_episode": 0, "duplicate": 0}
-        self.held_since = 0.0
-        self.tau_ns = int(round(params.control_period_s * 1e9))
+
+        self.clock = FrameClock(int(round(params.control_period_s * 1e9)))
+        self.stats = LoopStats()
+        self.handshake = EpisodeHandshake({proto.CONTROLLER: self.wait_for_controllers,
+                                           proto.RECORDER: self.recorders}, self.nodes_in_role)
+        self.flow = RecorderFlow(self.recorders, g("flow_window"), proto.JOINT_STATES_TOPIC)
+        self.lockstep = LockstepWait(g("lockstep_timeout_s")) if self.mode == "lockstep" else None
+        self.realtime = RealtimeSchedule(self.clock.period_s) if self.mode == "realtime" else None
+        self.timeouts = Timeouts(startup_s=g("startup_timeout_s"), ack_s=g("ack_timeout_s"),
+                                 lockstep_s=g("lockstep_timeout_s"))
+        self.watchdog = Watchdog(self.timeouts, self.handshake, self.flow, self.lockstep, self.stats,
+                                 begin_s=time.monotonic())
+        self.run_info = RunInfo(self.mode, self.sim.fixation_m, params.pole_model, tuple(self.sim.render))
 
         q = proto.HANDSHAKE_QOS
         self.pub_clock = self.create_publisher(Clock, proto.CLOCK_TOPIC, q)
@@ -137,36 +147,13 @@ class SimNode(Node):
         self.create_subscription(WrenchStamped, proto.FORCE_TOPIC, self.on_force, q)
         self.sub_ack = self.create_subscription(DiagnosticArray, proto.EPISODE_ACK_TOPIC, self.on_ack,
                                                 proto.EPISODE_QOS)
-        self.acks: set[str] = set()
-        self.awaiting_acks = False  # between an episode's start event and its first frame
-        self.start_wall = self.start_published_wall = 0.0
         self.camera_info = camera_info_msg(camera)
-
-        self.now_ns = 0  # sim time of the current frame
-        self.episode_start_ns = 0
-        self.awaiting_ns: int | None = None  # lockstep: stamp of the frame awaiting its force
-        self.frame_wall = 0.0
-        self.held_force = 0.0  # realtime: zero-order hold
-        self.answered_ns = -1  # realtime: stamp of the newest accepted force
-        self.results: list[dict] = []
-        self.published: dict[str, int] = {}  # messages published per topic
-        self.latencies_s: list[float] = []  # wall time from a frame's publication to its force
-        self.lags_s: list[float] = []  # realtime: how late each step was taken [s]
-        self.next_deadline = 0.0  # realtime: wall time of the next step
-        self.episode_wall = 0.0  # wall time of the current episode's first frame
-        self.stepping_wall_s = 0.0  # wall time spent in episodes (not waiting for resets)
-        self.stats = {"stale_forces": 0, "future_forces": 0, "lockstep_timeouts": 0, "late_commands": 0,
-                      "missed_periods": 0, "unacked_starts": 0, "frames_held_for_recorder": 0,
-                      "recorder_stalls": 0}
         self.done = False
         self.exit_code = 0
-        self.t_begin = self.t_first_frame = None
-        self.started = False
         self._last_warn = 0.0
         self.create_timer(0.05, self.on_watchdog)
-        if self.mode == "realtime":
+        if self.realtime is not None:
             self.rt_timer = self.create_timer(params.control_period_s, self.on_tick)
-        self.t_begin = time.monotonic()
         self.get_logger().info(
             f"mode={self.mode} fixation={fixation} pole={params.pole_model} images={g('images')} "
             f"episodes={self.episodes_wanted or 'unlimited'}; waiting for {self.wait_for_controllers} "
@@ -175,9 +162,9 @@ class SimNode(Node):
     # ---- frames and episodes -------------------------------------------------------------
     def publish_frame(self) -> None:
         frame = self.sim.observe()
-        stamp = to_time(self.now_ns)
+        stamp = to_time(self.clock.now_ns)
         self.pub_clock.publish(Clock(clock=stamp))
-        self.count(proto.CLOCK_TOPIC)
+        self.flow.count(proto.CLOCK_TOPIC)
         js = JointState()
         js.header.stamp = stamp
         js.name = [proto.CART_JOINT_NAME, proto.POLE_JOINT_NAME]
@@ -187,151 +174,102 @@ class SimNode(Node):
         if frame.depth is not None or frame.rgb is not None:
             self.camera_info.header.stamp = stamp
             self.pub_info.publish(self.camera_info)
-            self.count(proto.CAMERA_INFO_TOPIC)
+            self.flow.count(proto.CAMERA_INFO_TOPIC)
         if frame.depth is not None:
             m = image_msg(frame.depth, "32FC1")
             m.header.stamp = stamp
             self.pub_depth.publish(m)
-            self.count(proto.DEPTH_TOPIC)
+            self.flow.count(proto.DEPTH_TOPIC)
         if frame.rgb is not None:
             m = image_msg(frame.rgb, "rgb8")
             m.header.stamp = stamp
             self.pub_color.publish(m)
-            self.count(proto.COLOR_TOPIC)
-        self.frame_wall = time.monotonic()
-        if self.mode == "lockstep":
-            self.awaiting_ns = self.now_ns
+            self.flow.count(proto.COLOR_TOPIC)
+        now = time.monotonic()
+        self.stats.frame_published(now)
+        if self.lockstep is not None:
+            self.lockstep.frame_published(self.clock.now_ns, now)
         # Joint states last: the true-z perception and the oracle controller answer them.
         self.pub_joints.publish(js)
-        self.count(proto.JOINT_STATES_TOPIC)
-
-    def count(self, topic: str) -> None:
-        self.published[topic] = self.published.get(topic, 0) + 1
+        self.flow.count(proto.JOINT_STATES_TOPIC)
 
     def start_episode(self) -> None:
         self.sim.start_episode()
-        self.episode_start_ns = self.now_ns
-        self.held_force = 0.0
-        self.acks.clear()
-        self.awaiting_acks = True
-        self.start_wall = time.monotonic()
+        self.clock.begin_episode()
+        if self.realtime is not None:
+            self.realtime.begin_episode()
+        self.handshake.begin(time.monotonic())
         self.publish_start()
-        # The first frame follows in on_ack (or in on_watchdog after ack_timeout_s).
+        # The first frame follows in on_ack (or from the watchdog after the ack timeout).
 
     def publish_start(self) -> None:
-        """(Re)publish the current episode's start; on_watchdog repeats it until acknowledged,
+        """(Re)publish the current episode's start; the watchdog repeats it until acknowledged,
         in case an event or an ack was published before both ends had matched."""
-        self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.episode_start_ns))
-        self.count(proto.EPISODE_TOPIC)
-        self.start_published_wall = time.monotonic()
+        self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.clock.episode_start_ns))
+        self.flow.count(proto.EPISODE_TOPIC)
+        self.handshake.start_published(time.monotonic())
 
     def on_ack(self, msg: DiagnosticArray) -> None:
         event = proto.parse_episode_event(msg)
         if event is None or event["kind"] not in (proto.ACK, proto.PROGRESS):
-            self.handshakes_rejected["malformed"] += 1
-            return
-        role, node = event.get("role", proto.CONTROLLER), event.get("node", "")
-        if event["kind"] == proto.PROGRESS:
-            role = proto.RECORDER
-        if not self.plays_role(node, role):
-            self.handshakes_rejected["unknown_node"] += 1
-            return
-        if event["kind"] == proto.PROGRESS:
-            try:
-                counts = {str(k): int(v) for k, v in json.loads(event.get("counts", "{}")).items()}
-            except (ValueError, TypeError, AttributeError):
-                self.handshakes_rejected["malformed"] += 1
-                return
-            self.recorded[node] = counts
-            if self.recorder_stalled and self.recorders_caught_up():
-                self.recorder_stalled = False
-                self.get_logger().info("recorder caught up; holding frames for it again")
-            if self.held_frame and self.recorders_caught_up():
-                self.held_frame = False
-                self.publish_frame()
-            if self.finishing and not self.done and self.recorders_hold_everything():
-                self.done = True
-                self.write_summary()  # again: now with what the recorders hold
-            return
-        if event["episode"] != self.sim.episode:
-            self.handshakes_rejected["other_episode"] += 1
-            return
-        if (role, node) in self.acks or not self.awaiting_acks:
-            self.handshakes_rejected["duplicate"] += 1
-            return
-        self.acks.add((role, node))
-        if self.all_acked():
+            self.handshake.reject("malformed")
+        elif event["kind"] == proto.PROGRESS:
+            counts = self.handshake.progress(proto.RECORDER, event.get("node", ""), event.get("counts", "{}"))
+            if counts is not None:
+                self.on_progress(event.get("node", ""), counts)
+        elif (self.handshake.ack(event.get("role", proto.CONTROLLER), event.get("node", ""),
+                                 event["episode"], self.sim.episode)
+              and self.handshake.complete):
             self.first_frame_after_acks()
 
-    def plays_role(self, node: str, role: str) -> bool:
-        """Whether a node named `node` is in the graph as `role` claims: a controller publishes
-        /cartpole/force, a recorder subscribes to it (the graph is asked again only for a
-        name not seen in that role before)."""
-        if role not in (proto.CONTROLLER, proto.RECORDER):
-            return False
-        known = self.role_nodes[role]
-        if node not in known:
-            infos = (self.get_publishers_info_by_topic(proto.FORCE_TOPIC) if role == proto.CONTROLLER
-                     else self.get_subscriptions_info_by_topic(proto.FORCE_TOPIC))
-            known.update(i.node_name for i in infos)
-        return node in known
+    def on_progress(self, node: str, counts: dict[str, int]) -> None:
+        outcome = self.flow.progress(node, counts)
+        if outcome.recovered:
+            self.get_logger().info("recorder caught up; holding frames for it again")
+        if outcome.release_frame:
+            self.publish_frame()
+        if outcome.drained and not self.done:
+            self.done = True
+            self.write_summary()  # again: now with what the recorders hold
 
-    def all_acked(self) -> bool:
-        """Every expected controller and recorder has acknowledged the current start."""
-        roles = [role for role, _ in self.acks]
-        return (roles.count(proto.CONTROLLER) >= self.wait_for_controllers
-                and roles.count(proto.RECORDER) >= self.recorders)
+    def nodes_in_role(self, role: str) -> list[str]:
+        """Names of the nodes in the graph in `role`: a controller publishes /cartpole/force,
+        a recorder subscribes to it."""
+        infos = (self.get_publishers_info_by_topic(proto.FORCE_TOPIC) if role == proto.CONTROLLER
+                 else self.get_subscriptions_info_by_topic(proto.FORCE_TOPIC))
+        return [i.node_name for i in infos]
 
     def first_frame_after_acks(self) -> None:
-        self.awaiting_acks = False
-        self.episode_wall = time.monotonic()
+        self.handshake.end_wait()
+        self.stats.episode_began(time.monotonic())
         self.publish_frame()
-        if self.mode == "realtime":
+        if self.realtime is not None:
             self.rt_timer.reset()  # phase the timer to this episode's first frame
-            self.next_deadline = time.monotonic() + self.tau_ns / 1e9
+            self.realtime.phase(time.monotonic())
 
     def end_episode(self, reason: str) -> None:
-        self.stepping_wall_s += time.monotonic() - self.episode_wall
         steps = self.sim.steps
-        s = self.sim.state
-        self.results.append({"episode": self.sim.episode, "steps": steps, "reason": reason})
+        self.stats.episode_ended(time.monotonic(), self.sim.episode, steps, reason)
         self.pub_episode.publish(proto.episode_event(
-            proto.END, self.sim.episode, self.now_ns, reason=reason, steps=steps,
-            state=",".join(f"{v:.6g}" for v in s)))
-        self.count(proto.EPISODE_TOPIC)
+            proto.END, self.sim.episode, self.clock.now_ns, reason=reason, steps=steps,
+            state=",".join(f"{v:.6g}" for v in self.sim.state)))
+        self.flow.count(proto.EPISODE_TOPIC)
         self.get_logger().info(f"episode {self.sim.episode}: {steps} steps ({reason})")
         if self.progress_path:
-            tmp = self.progress_path + ".tmp"
-            with open(tmp, "w") as f:
-                json.dump({"episodes": len(self.results), "steps": int(self.now_ns // self.tau_ns)}, f)
-            os.replace(tmp, self.progress_path)
-        if self.episodes_wanted and len(self.results) >= self.episodes_wanted:
+            write_json(self.progress_path, {"episodes": len(self.stats.results), "steps": self.clock.steps})
+        if self.episodes_wanted and len(self.stats.results) >= self.episodes_wanted:
             self.finish()
         else:
             self.start_episode()
 
-    def recorded_counts(self, topic: str) -> list[int]:
-        """Messages of `topic` each expected recorder has written (0 if not heard from)."""
-        counts = [c.get(topic, 0) for c in self.recorded.values()]
-        return counts + [0] * max(0, self.recorders - len(counts))
-
-    def recorders_caught_up(self) -> bool:
-        published = self.published.get(proto.JOINT_STATES_TOPIC, 0)
-        return min(self.recorded_counts(proto.JOINT_STATES_TOPIC)) >= published - self.flow_window
-
-    def recorders_hold_everything(self) -> bool:
-        return all(min(self.recorded_counts(t)) >= n for t, n in self.published.items())
-
     def advance(self, force: float) -> None:
         reason = self.sim.step(force)
         self.warn_if_rejected(force)
-        self.now_ns += self.tau_ns
+        self.clock.advance()
         if reason is not None:
             self.end_episode(reason)
-        elif (self.mode == "lockstep" and self.recorders and not self.recorder_stalled
-              and not self.recorders_caught_up()):
-            self.held_frame, self.held_since = True, time.monotonic()  # on_ack releases it
-            self.stats["frames_held_for_recorder"] += 1
+        elif self.lockstep is not None and self.flow.hold_next_frame(time.monotonic()):
+            self.stats.count("frames_held_for_recorder")  # on_progress releases it
         else:
             self.publish_frame()
 
@@ -341,20 +279,19 @@ class SimNode(Node):
         force, in realtime the current frame, once. Any other stamp is counted by kind, past
         (`stale_forces`) or future (`future_forces`), and changes nothing the sim accepts next."""
         stamp = proto.stamp_ns(msg.header.stamp)
-        if self.done or self.finishing:
+        if self.done or self.flow.draining:
             return
-        expected = self.awaiting_ns if self.mode == "lockstep" else self.now_ns
-        if stamp != expected or (self.mode == "realtime" and stamp == self.answered_ns):
-            self.stats["future_forces" if stamp > self.now_ns else "stale_forces"] += 1
+        gate = self.lockstep if self.lockstep is not None else self.realtime
+        dropped = gate.admit(stamp, self.clock.now_ns)
+        if dropped is not None:
+            self.stats.count(dropped)
             return
-        self.latencies_s.append(time.monotonic() - self.frame_wall)
-        if self.mode == "lockstep":
-            self.awaiting_ns = None
+        self.stats.force_accepted(time.monotonic())
+        if self.lockstep is not None:
             self.advance(msg.wrench.force.x)
         else:
-            self.answered_ns = stamp
             # Checked (and counted) once on arrival; the held value is valid from then on.
-            self.held_force, _ = self.sim.apply(msg.wrench.force.x)
+            self.realtime.hold(self.sim.apply(msg.wrench.force.x)[0])
             self.warn_if_rejected(msg.wrench.force.x)
 
     def warn_if_rejected(self, force) -> None:
@@ -368,111 +305,77 @@ class SimNode(Node):
             self._last_warn = now
 
     def on_tick(self) -> None:  # realtime mode: a timer of one period, phased at each episode start
-        if self.done or self.finishing or self.awaiting_acks or not self.started:
+        if self.done or self.flow.draining or self.handshake.awaiting or not self.watchdog.started:
             return
-        tau = self.tau_ns / 1e9
         now = time.monotonic()
-        # Deadline-driven: the OS may wake us late (49 ms gaps seen here even for a bare
-        # sleep loop), so every period that has passed is stepped, holding the force, and the
-        # sim keeps 50 Hz on average; a step taken more than a period after its deadline is
-        # a missed period.
-        while not self.done and not self.awaiting_acks and now >= self.next_deadline - tau / 2:
-            lag = max(0.0, now - self.next_deadline)
-            self.lags_s.append(lag)
-            if lag > tau:
-                self.stats["missed_periods"] += 1
-            if self.answered_ns != self.now_ns:  # no answer to the last frame within its period
-                self.stats["late_commands"] += 1
-            self.next_deadline += tau
-            self.advance(self.held_force)
+        # Every period whose deadline has passed is stepped, holding the force (the OS may wake
+        # us late: 49 ms gaps seen here even for a bare sleep loop).
+        while not self.done and not self.handshake.awaiting:
+            lag = self.realtime.next_step(now)
+            if lag is None:
+                break
+            self.stats.realtime_step(lag, self.realtime.period_s, self.realtime.answered(self.clock.now_ns))
+            self.advance(self.realtime.held_force_n)
 
     def on_watchdog(self) -> None:
-        now = time.monotonic()
-        if not self.started:
-            n = self.count_publishers(proto.FORCE_TOPIC)
-            # matched (not just discovered) readers: every controller and recorder hears the start
-            if (n >= self.wait_for_controllers
-                    and self.pub_episode.get_subscription_count() >= self.wait_for_controllers + self.recorders
-                    and self.sub_ack.get_publisher_count() >= self.wait_for_controllers + self.recorders
-                    and self.pub_joints.get_subscription_count() >= self.joint_state_subscribers
-                    and all(p.get_subscription_count() >= self.image_subscribers[k]
-                            for k, p in (("depth", self.pub_depth), ("rgb", self.pub_color)) if p is not None)):
-                self.started = True
-                self.t_first_frame = now
-                self.get_logger().info("controller found; starting episodes")
-                self.start_episode()
-            elif now - self.t_begin > self.startup_timeout_s:
-                self.get_logger().error(
-                    f"no controller on {proto.FORCE_TOPIC} after {self.startup_timeout_s} s; exiting")
-                self.exit_code = 3
-                self.finish()
-            return
-        # the first start may wait for slow-starting nodes as long as the start-up does
-        ack_timeout = self.startup_timeout_s if self.sim.episode == 1 else self.ack_timeout_s
-        if self.awaiting_acks and now - self.start_published_wall > START_REPEAT_S:
-            self.publish_start()
-        if self.awaiting_acks and now - self.start_wall > ack_timeout:
-            self.stats["unacked_starts"] += 1
-            self.get_logger().warning(
-                f"episode {self.sim.episode}: of {self.wait_for_controllers} controller(s) and "
-                f"{self.recorders} recorder(s) only {sorted(self.acks)} acknowledged the start "
-                f"within {ack_timeout} s; going on")
-            self.first_frame_after_acks()
-        if self.finishing and not self.done and now - self.finish_wall > self.ack_timeout_s:
-            self.get_logger().warning(
-                f"recorder holds {self.recorded} of {self.published} after {self.ack_timeout_s} s; exiting")
-            self.done = True
-            self.write_summary()
-        if self.held_frame and now - self.held_since > self.ack_timeout_s:
-            self.stats["recorder_stalls"] += 1
-            self.get_logger().warning(
-                f"recorder silent for {self.ack_timeout_s} s (frame {self.now_ns} ns; joint states "
-                f"recorded {self.recorded_counts(proto.JOINT_STATES_TOPIC)} of "
-                f"{self.published.get(proto.JOINT_STATES_TOPIC, 0)}); going on without waiting for it "
-                f"until it catches up")
-            self.held_frame, self.recorder_stalled = False, True
-            self.publish_frame()
-        if (self.mode == "lockstep" and self.awaiting_ns is not None
-                and now - self.frame_wall > self.lockstep_timeout_s):
-            self.stats["lockstep_timeouts"] += 1
-            self.get_logger().warning(
-                f"no force for frame {self.awaiting_ns} ns within {self.lockstep_timeout_s} s; applying 0 N")
-            self.awaiting_ns = None
-            self.advance(0.0)
+        self.watchdog.check(time.monotonic(), self.sim.episode, self.done, self)
+
+    # ---- what the watchdog asks (WatchdogActions) ------------------------------------------
+    def graph_ready(self) -> bool:
+        # matched (not just discovered) readers: every controller and recorder hears the start
+        handshakers = self.wait_for_controllers + self.recorders
+        return (self.count_publishers(proto.FORCE_TOPIC) >= self.wait_for_controllers
+                and self.pub_episode.get_subscription_count() >= handshakers
+                and self.sub_ack.get_publisher_count() >= handshakers
+                and self.pub_joints.get_subscription_count() >= self.joint_state_subscribers
+                and all(p.get_subscription_count() >= self.image_subscribers[k]
+                        for k, p in (("depth", self.pub_depth), ("rgb", self.pub_color)) if p is not None))
+
+    def start_episodes(self) -> None:
+        self.get_logger().info("controller found; starting episodes")
+        self.start_episode()
+
+    def give_up_startup(self) -> None:
+        self.get_logger().error(
+            f"no controller on {proto.FORCE_TOPIC} after {self.timeouts.startup_s} s; exiting")
+        self.exit_code = 3
+        self.finish()
+
+    def repeat_start(self) -> None:
+        self.publish_start()
+
+    def go_on_unacked(self, timeout_s: float) -> None:
+        self.get_logger().warning(
+            f"episode {self.sim.episode}: of {self.wait_for_controllers} controller(s) and "
+            f"{self.recorders} recorder(s) only {sorted(self.handshake.acks)} acknowledged the start "
+            f"within {timeout_s} s; going on")
+        self.first_frame_after_acks()
+
+    def stop_draining(self) -> None:
+        self.get_logger().warning(
+            f"recorder holds {self.flow.recorded} of {self.flow.published} after {self.timeouts.ack_s} s; exiting")
+        self.done = True
+        self.write_summary()
+
+    def go_on_without_recorder(self) -> None:
+        self.get_logger().warning(
+            f"recorder silent for {self.timeouts.ack_s} s (frame {self.clock.now_ns} ns; joint states "
+            f"recorded {self.flow.recorded_counts(proto.JOINT_STATES_TOPIC)} of "
+            f"{self.flow.published.get(proto.JOINT_STATES_TOPIC, 0)}); going on without waiting for it "
+            f"until it catches up")
+        self.publish_frame()
+
+    def step_without_force(self, stamp_ns: int) -> None:
+        self.get_logger().warning(
+            f"no force for frame {stamp_ns} ns within {self.timeouts.lockstep_s} s; applying 0 N")
+        self.advance(0.0)
 
     # ---- summary ---------------------------------------------------------------------------
     def summary(self) -> dict:
-        wall = (time.monotonic() - self.t_first_frame) if self.t_first_frame else 0.0
-        steps = [r["steps"] for r in self.results]
-        total_steps = int(self.now_ns // self.tau_ns)
         c = self.sim.counters
-        out = {
-            "mode": self.mode, "fixation": self.sim.fixation_m, "pole_model": self.sim.params.pole_model,
-            "images": sorted(self.sim.render), "episodes": len(steps),
-            "mean_reward": float(np.mean(steps)) if steps else 0.0,
-            "success_rate": float(np.mean([r["reason"] == MAX_STEPS for r in self.results])) if steps else 0.0,
-            "steps": total_steps, "wall_s": wall,
-            "steps_per_s": total_steps / wall if wall > 0 else 0.0,
-            "forces_clamped": c.forces_clamped, "forces_rejected": c.forces_rejected,
-            **self.stats, "handshakes_rejected": dict(self.handshakes_rejected),
-            "published": self.published, "results": self.results,
-            # messages the sim published that its recorders' last progress did not hold
-            "recorder_missing": ({t: n - min(self.recorded_counts(t)) for t, n in self.published.items()}
-                                 if self.recorders else {}),
-        }
-        if self.latencies_s:
-            lat = np.array(self.latencies_s) * 1e3
-            out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-                                 "max": float(lat.max()), "mean": float(lat.mean())}
-        # wall time inside episodes; the rest of wall_s is spent in reset handshakes
-        out["stepping_wall_s"] = self.stepping_wall_s
-        if self.mode == "realtime":
-            out["achieved_rate_hz"] = total_steps / self.stepping_wall_s if self.stepping_wall_s else 0.0
-            out["scheduler"] = "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO else "SCHED_OTHER"
-            lag = np.array(self.lags_s or [0.0]) * 1e3
-            out["step_lag_ms"] = {"p50": float(np.percentile(lag, 50)), "p99": float(np.percentile(lag, 99)),
-                                  "max": float(lag.max())}
-        return out
+        return self.stats.summary(time.monotonic(), self.run_info, self.clock.steps, c.forces_clamped,
+                                  c.forces_rejected, self.handshake.rejected, self.flow.published,
+                                  self.flow.missing())
 
     def on_exit(self) -> None:
         if not self.done:  # interrupted: still say what was run
@@ -480,19 +383,16 @@ class SimNode(Node):
         self.sim.close()
 
     def finish(self) -> None:
-        if self.recorders and not self.finishing and self.exit_code == 0:
-            self.finishing, self.finish_wall = True, time.monotonic()
-            if not self.recorders_hold_everything():
-                self.write_summary()
-                return  # on_ack sets done once the recorders hold everything
+        if self.exit_code == 0 and self.flow.begin_drain(time.monotonic()):
+            self.write_summary()
+            return  # on_progress sets done once the recorders hold everything
         self.done = True
         self.write_summary()
 
     def write_summary(self) -> None:
         s = self.summary()
         if self.summary_path:
-            with open(self.summary_path, "w") as f:
-                json.dump(s, f, indent=1)
+            write_json(self.summary_path, s, indent=1)
         self.get_logger().info(
             f"done: {s['episodes']} episodes, mean reward {s['mean_reward']:.1f}, "
             f"{s['steps_per_s']:.0f} steps/s")
