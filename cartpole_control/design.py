@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from cartpole_perception.estimator import FixationEstimator
+from cartpole_sim.cells import METHODS
 from cartpole_sim.model import CartpoleParams
 from cartpole_sim.simulation import Simulation
 
@@ -28,7 +29,6 @@ from .sysid import arxhk, fullstate, n4sid
 from .sysid.linear_model import LinearModel
 from .sysid.trajectories import Trajectory, take_budget
 
-METHODS = ("fullstate", "arxhk", "n4sid")
 
 
 def identify(trajs: list[Trajectory], method: str, fixation_m: float, samples: int | None,

@@ -4,13 +4,17 @@ A cell is (fixation l0, sensor, controller, seed, pole model). ``run_cell`` star
 lockstep on its own ROS_DOMAIN_ID (discovery kept on this host, so parallel cells do not hear
 each other), records it to ``<bag root>/<cell>/`` and scores it from that bag's episode events:
 mean reward (steps survived), success rate (reached 500 steps), reward percentiles 25/50/75,
-steps/s. ``ResultStore`` appends each finished cell to ``OUT/cells.jsonl`` at once, so an
+steps/s. ``ResultStore`` appends each finished cell to ``STORE/cells.jsonl`` at once, so an
 interrupted sweep loses no finished cell and a rerun resumes with the cells that are missing.
+Each record carries its ``provenance`` (``provenance``: a hash of the package's code and of
+every shipped file the cell's graph loads); a rerun skips a cell only if a record of the same
+provenance is stored, so a changed controller, model or code runs the cell again.
 Backends: ``local`` (a process pool) and ``ray`` (one Ray task per cell); both call
 ``run_cell``.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -53,6 +57,54 @@ def grid(fixations, sensors, controllers, seeds, episodes: int,
             for pm, f, s, c, seed in product(pole_models, fixations, sensors, controllers, seeds)]
 
 
+_PACKAGES = ("cartpole_sim", "cartpole_perception", "cartpole_control")
+
+
+def code_version() -> str:
+    """A hash of every .py file of the package (paths and contents): what ran a cell."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    h = hashlib.sha256()
+    for pkg in _PACKAGES:
+        for d, dirs, files in sorted(os.walk(os.path.join(root, pkg))):
+            dirs.sort()
+            for name in sorted(f for f in files if f.endswith(".py")):
+                path = os.path.join(d, name)
+                h.update(os.path.relpath(path, root).encode())
+                with open(path, "rb") as f:
+                    h.update(f.read())
+    return h.hexdigest()[:16]
+
+
+def _file_hash(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def cell_inputs(cell: Cell) -> dict[str, str]:
+    """{file name: content hash} of the shipped files the cell's graph loads (its H-infinity
+    controller or SAC policy, and its CNN); a missing file hashes as "missing"."""
+    from cartpole_control.hinf import controller_path
+    from cartpole_control.sac import policy_path
+    from cartpole_perception.estimator import model_path
+
+    paths = []
+    if cell.controller == "hinf":
+        paths.append(controller_path(cell.sensor, cell.fixation, pole_model=cell.pole_model))
+    elif cell.controller == "sac":
+        paths.append(policy_path(cell.sensor, cell.fixation, cell.pole_model))
+    if cell.sensor != "true":
+        paths.append(model_path(cell.sensor, cell.fixation))
+    return {os.path.basename(p): _file_hash(p) if os.path.exists(p) else "missing" for p in paths}
+
+
+def provenance(cell: Cell, code: str | None = None) -> dict:
+    """What a cell's result depends on besides the cell itself: the code and the shipped files."""
+    return {"code": code or code_version(), "inputs": cell_inputs(cell)}
+
+
 def rewards_from_bag(bag_dir: str) -> list[int]:
     """Steps survived per finished episode, from the bag's /cartpole/episode end events."""
     events = BagReader(bag_dir).episode_events()
@@ -60,7 +112,8 @@ def rewards_from_bag(bag_dir: str) -> list[int]:
 
 
 def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False,
-             timeout_s: float | None = None, progress_path: str | None = None) -> dict:
+             timeout_s: float | None = None, progress_path: str | None = None,
+             cell_provenance: dict | None = None) -> dict:
     """Run one cell through the graph, record it, and score it from its bag.
 
     The bag goes to BAG_ROOT/<cell.key>/ (an unfinished one from an interrupted run is
@@ -89,7 +142,7 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False
             "lockstep_timeouts": summary.get("lockstep_timeouts", 0),
             "stale_forces": summary.get("stale_forces", 0),
             "future_forces": summary.get("future_forces", 0),
-            "bag": bag}
+            "bag": bag, "provenance": cell_provenance or provenance(cell)}
 
 
 class ResultStore:
@@ -131,10 +184,17 @@ def read_progress(path: str) -> int:
         return 0
 
 
+def cells_to_run(cells: list[Cell], done: dict[str, dict], current: dict[str, dict]) -> list[tuple[int, Cell]]:
+    """(grid index, cell) of the cells with no stored record of their current provenance."""
+    return [(i, c) for i, c in enumerate(cells)
+            if c.key not in done or done[c.key].get("provenance") != current[c.key]]
+
+
 def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: int | None = None,
               address: str | None = None, bag_images: bool = False, timeout_s: float | None = None,
               on_result=None, on_progress=None, bag_root: str | None = None) -> list[dict]:
-    """Run the cells not yet in OUT/cells.jsonl; return every cell's record, in grid order.
+    """Run the cells without a record of their current provenance in OUT/cells.jsonl; return
+    every cell's record (the newest stored), in grid order.
 
     Bags go to bag_root/<cell>/ (default OUT/bags).
 
@@ -146,14 +206,18 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     store = ResultStore(out_dir)
     done = store.load()
-    todo = [(i, c) for i, c in enumerate(cells) if c.key not in done]
+    code = code_version()
+    current = {c.key: provenance(c, code) for c in cells}
+    todo = cells_to_run(cells, done, current)
     workers = max(1, workers or os.cpu_count() or 1)
     if workers > DOMAIN_SPAN:
         raise ValueError(f"{workers} parallel cells need more ROS_DOMAIN_IDs than the {DOMAIN_SPAN} "
                          f"of {DOMAIN_BASE}..{DOMAIN_BASE + DOMAIN_SPAN - 1}; use at most {DOMAIN_SPAN} workers")
     bag_root = os.path.abspath(bag_root or os.path.join(out_dir, "bags"))
-    args = [(c, bag_root, DOMAIN_BASE + i % DOMAIN_SPAN, bag_images, timeout_s, _progress_file(c))
-            for i, c in todo]
+    args = [(c, bag_root, DOMAIN_BASE + i % DOMAIN_SPAN, bag_images, timeout_s, _progress_file(c),
+             current[c.key]) for i, c in todo]
+    for _, c in todo:
+        done.pop(c.key, None)  # a record of other code or inputs is replaced, not returned
 
     def finished(rec):
         store.add(rec)
@@ -164,7 +228,7 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
     def progress():
         if on_progress:
             # finished cells are counted by the caller's on_result: only the running ones here
-            on_progress(sum(read_progress(a[-1]) for a in args if a[0].key not in done))
+            on_progress(sum(read_progress(a[5]) for a in args if a[0].key not in done))
 
     if todo:
         if backend == "local":
@@ -172,8 +236,8 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
         else:
             _run_ray(args, address, finished, progress)
     for a in args:
-        if os.path.exists(a[-1]):
-            os.remove(a[-1])
+        if os.path.exists(a[5]):
+            os.remove(a[5])
     return [done[c.key] for c in cells if c.key in done]
 
 

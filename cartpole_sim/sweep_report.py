@@ -211,23 +211,26 @@ def report(out_dir: str, records: list[dict], meta: dict) -> dict:
 
 def run_and_report(cells, out_dir: str, bag_root: str, command: str, backend: str = "local",
                    workers: int | None = None, address: str | None = None, bag_images: bool = False,
-                   timeout_s: float | None = None, fresh: bool = False, report_only: bool = False) -> dict:
-    """Run the cells missing from OUT/cells.jsonl (tqdm bars of cells and steps), then write the
-    report of every cell of the grid found there. report_only: no run, and the report keeps
-    the meta (command, machine, wall time) of the run that made it. Returns report()'s dict
-    with "meta". KeyboardInterrupt propagates with the finished cells stored."""
+                   timeout_s: float | None = None, fresh: bool = False, report_only: bool = False,
+                   store_dir: str | None = None) -> dict:
+    """Run the cells without a record of their current provenance in STORE/cells.jsonl (tqdm
+    bars of cells and steps; store_dir defaults to out_dir), then write the report of every
+    cell of the grid stored there into out_dir. report_only: no run; the report is of the
+    stored records whatever their provenance (the meta counts those of other code or inputs)
+    and keeps the meta (command, machine, wall time) of the run that made it. Returns
+    report()'s dict with "meta". KeyboardInterrupt propagates with the finished cells stored."""
     import platform
     import time
 
     from tqdm import tqdm
 
-    from .sweep import ResultStore, run_sweep
+    from .sweep import ResultStore, code_version, provenance, run_sweep
 
     if fresh and report_only:
         raise ValueError("fresh and report_only exclude each other")
     t0 = time.monotonic()
     os.makedirs(out_dir, exist_ok=True)
-    store = ResultStore(out_dir)
+    store = ResultStore(store_dir or out_dir)
     if fresh and os.path.exists(store.path):
         os.remove(store.path)
     done = store.load()
@@ -250,19 +253,23 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, backend: st
             bar_steps.n = finished_steps[0] + running_steps
             bar_steps.refresh()
 
-        bar_cells.update(sum(c.key in done for c in cells))
         try:
-            records = run_sweep(cells, out_dir, backend=backend, workers=workers, address=address,
-                                bag_images=bag_images, timeout_s=timeout_s, bag_root=bag_root,
-                                on_result=on_result, on_progress=on_progress)
+            records = run_sweep(cells, store_dir or out_dir, backend=backend,
+                                workers=workers, address=address, bag_images=bag_images, timeout_s=timeout_s,
+                                bag_root=bag_root, on_result=on_result, on_progress=on_progress)
         finally:
             bar_cells.close()
             bar_steps.close()
+    code = code_version()
+    cell_of = {c.key: c for c in cells}
+    stale = sorted(r["key"] for r in records if r.get("provenance") != provenance(cell_of[r["key"]], code))
     meta = {"command": command, "episodes": cells[0].episodes if cells else 0,
             "seeds": sorted({c.seed for c in cells}), "backend": backend, "wall_s": time.monotonic() - t0,
-            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"}
+            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
+            "store": store.path}
     previous = os.path.join(out_dir, "summary.json")
     if report_only and os.path.exists(previous):
         with open(previous) as f:
             meta = json.load(f)["meta"]  # the run's command, machine and wall time, not this rewrite
+    meta["cells_of_other_code_or_inputs"] = stale
     return {**report(out_dir, records, meta), "meta": meta}

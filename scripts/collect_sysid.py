@@ -27,7 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 from tqdm import tqdm
 
 from cartpole_sim.bags.reader import BagReader
-from cartpole_sim.cells import cell_name
+from cartpole_sim.cells import SENSORS, cell_name
 from cartpole_sim.graph import GraphError, GraphSpec, run_graph
 from cartpole_sim.model import POLE_MODELS
 
@@ -74,7 +74,7 @@ def collect_cell(out: str, sensor: str, fixation: float, episodes: int, part_epi
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--sensors", nargs="+", choices=("true", "depth", "rgb"), default=["true"])
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"])
     ap.add_argument("--episodes", type=int, default=3000, help="runs per cell (paper: 3,000)")
     ap.add_argument("--part-episodes", type=int, default=250, help="episodes per recorded part")
     ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",

@@ -28,12 +28,11 @@ import json
 import os
 import sys
 
+from cartpole_sim.cells import SENSORS
 from cartpole_sim.graph import (CONTROLLERS, GraphError, GraphInterrupted, GraphSpec,
                                 raise_on_signals, run_graph)
 from cartpole_sim.live_view import PortInUse, check_port_free
 from cartpole_sim.model import POLE_MODELS
-
-SENSORS = ("true", "depth", "rgb")
 
 
 def main(argv=None) -> int:

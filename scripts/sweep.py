@@ -4,8 +4,11 @@
 Every cell runs the graph in lockstep (sim -> perception -> controller -> sim) with the shipped
 perception model and controller, on its own ROS_DOMAIN_ID, is recorded to BAGS/<cell>/
 (rosbag2 MCAP; BAGS defaults to bags/sweep/<name of OUT>/; camera images only with
---bag-images) and is scored from that bag (cartpole_sim/sweep.py). Finished cells are appended to OUT/cells.jsonl as they finish: a
-crash or Ctrl-C loses no finished cell, and rerunning the same command resumes.
+--bag-images) and is scored from that bag (cartpole_sim/sweep.py). Finished cells are appended
+to STORE/cells.jsonl as they finish (STORE defaults to runs/sweep/<name of OUT>/, outside the
+committed reports): a crash or Ctrl-C loses no finished cell, and rerunning the same command
+resumes. A stored cell is reused only if the code and the shipped files it ran with are the
+same as now (its provenance); otherwise it runs again.
 
 The report (written after the run, or alone with --report-only) in OUT:
   results.json  a list, one object per (fixation, sensor, controller), the seeds pooled:
@@ -58,10 +61,13 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="local: cells at once (default: CPUs)")
     ap.add_argument("--bags", default=None, metavar="DIR",
                     help="where the cells' bags go (default bags/sweep/<name of OUT>; bags/ is not committed)")
+    ap.add_argument("--store", default=None, metavar="DIR",
+                    help="where the finished cells are kept (cells.jsonl, what a rerun resumes from; "
+                         "default runs/sweep/<name of OUT>; runs/ is not committed)")
     ap.add_argument("--bag-images", action="store_true", help="also record the camera images")
     ap.add_argument("--timeout", type=float, default=None, help="seconds a cell may take (default: none)")
-    ap.add_argument("--report-only", action="store_true", help="rewrite the report from OUT/cells.jsonl")
-    ap.add_argument("--fresh", action="store_true", help="forget OUT/cells.jsonl and run every cell again")
+    ap.add_argument("--report-only", action="store_true", help="rewrite the report from STORE/cells.jsonl")
+    ap.add_argument("--fresh", action="store_true", help="forget STORE/cells.jsonl and run every cell again")
     ap.add_argument("--json", action="store_true", help="last stdout line: the report as one JSON object")
     a = ap.parse_args(argv)
     if a.episodes < 1:
@@ -77,16 +83,18 @@ def main(argv=None) -> int:
     if missing:
         print("sweep: shipped models missing:\n  " + "\n  ".join(missing), file=sys.stderr)
         return 2
-    bags = a.bags or os.path.join(ROOT, "bags", "sweep", os.path.basename(os.path.abspath(a.out)))
+    name = os.path.basename(os.path.abspath(a.out))
+    bags = a.bags or os.path.join(ROOT, "bags", "sweep", name)
+    store = a.store or os.path.join(ROOT, "runs", "sweep", name)
     command = " ".join(["python", "scripts/sweep.py"] + (argv if argv is not None else sys.argv[1:]))
     try:
         rep = run_and_report(cells, a.out, bags, command, a.backend, a.workers, a.address, a.bag_images,
-                             a.timeout, a.fresh, a.report_only)
+                             a.timeout, a.fresh, a.report_only, store)
     except FileNotFoundError as e:
         print(f"sweep: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\nsweep: interrupted; finished cells are in {a.out}/cells.jsonl, rerun to resume", file=sys.stderr)
+        print(f"\nsweep: interrupted; finished cells are in {store}/cells.jsonl, rerun to resume", file=sys.stderr)
         return 130
     for x in rep["cells"]:
         print(f"l0 {x['fixation']:.1f} {x['sensor']:>5} {x['controller']:>4} {x['pole_model']}: mean reward "

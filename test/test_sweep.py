@@ -65,10 +65,10 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
     out = tmp_path / "sweep"
     cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--fixations", "1.0", "0.9", "0.8",
            "--sensors", "true", "--controllers", "hinf", "--episodes", "3", "--workers", "1", "--out", str(out),
-           "--bags", str(tmp_path / "bags")]
+           "--bags", str(tmp_path / "bags"), "--store", str(tmp_path / "store")]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    store = ResultStore(str(out))
+    store = ResultStore(str(tmp_path / "store"))
     try:
         t0 = time.monotonic()
         while not store.load() and time.monotonic() - t0 < 120:
@@ -94,6 +94,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
     assert report["cells"][0]["paper_mean_reward"] == 380.44  # Tab. 1, H-infinity, true z, l0 = 1.0
     for name in ("results.json", "summary.json", "tab1.md", "fig2.png"):
         assert (out / name).stat().st_size > 0
+    assert not (out / "cells.jsonl").exists()  # the store is kept out of the report
     saved = json.loads((out / "results.json").read_text())
     assert isinstance(saved, list) and saved == report["cells"]
     assert any(t["trend"] == "worse with lower l0" for t in report["trends"])
@@ -131,3 +132,22 @@ def test_missing_shipped_models_stop_the_sweep_with_their_names(tmp_path):
     for name in ("depth_l0_0.55.pt", "sac_depth_l0_0.55.zip", "train_perception.py", "train_sac.py", "synthesize.py"):
         assert name in rc.stderr, rc.stderr
     assert not (tmp_path / "cells.jsonl").exists()
+
+
+def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_path):
+    from cartpole_sim.sweep import cell_inputs, cells_to_run, code_version, provenance
+
+    cells = grid([1.0], ["true", "depth"], ["hinf"], [0], 3)
+    code = code_version()
+    assert len(code) == 16 and code == code_version()
+    inputs = cell_inputs(cells[1])
+    assert set(inputs) == {"depth_l0_1.00.pt", os.path.basename(
+        __import__("cartpole_control.hinf", fromlist=["x"]).controller_path("depth", 1.0))}
+    current = {c.key: provenance(c, code) for c in cells}
+    done = {cells[0].key: {"provenance": current[cells[0].key]},
+            cells[1].key: {"provenance": {**current[cells[1].key], "code": "0" * 16}}}  # other code
+    assert cells_to_run(cells, done, current) == [(1, cells[1])]
+    assert cells_to_run(cells, {}, current) == [(0, cells[0]), (1, cells[1])]
+    done[cells[1].key] = {"provenance": {**current[cells[1].key], "inputs": {**inputs, "depth_l0_1.00.pt": "x"}}}
+    assert cells_to_run(cells, done, current) == [(1, cells[1])]  # a retrained CNN reruns the cell
+    assert cells_to_run(cells, {c.key: {} for c in cells}, current) == [(0, cells[0]), (1, cells[1])]
