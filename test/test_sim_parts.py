@@ -153,11 +153,11 @@ def test_the_drain_waits_until_the_recorders_hold_everything_published():
     f = flow_with(3)
     f.count("/cartpole/episode")
     assert f.begin_drain(10.0) and f.draining
+    assert not f.begin_drain(11.0) and f.drain_since_s == 10.0  # asked again (an interrupt): stop now
     assert not f.drain_overdue(12.0, 2.0) and f.drain_overdue(12.1, 2.0)
     assert not f.progress("rec", {FRAMES: 3}).drained  # the episode event is not in yet
     assert f.progress("rec", {FRAMES: 3, "/cartpole/episode": 1}).drained
     assert f.missing() == {FRAMES: 0, "/cartpole/episode": 0}
-    assert not f.begin_drain(20.0)  # asked again (an interrupt while draining): stop now
 
 
 def test_a_drain_is_not_needed_when_the_recorders_already_hold_everything():
