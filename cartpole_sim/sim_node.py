@@ -128,8 +128,7 @@ class SimNode(Node):
         self.flow = RecorderFlow(self.recorders, g("flow_window"), proto.JOINT_STATES_TOPIC)
         self.lockstep = LockstepWait(g("lockstep_timeout_s")) if self.mode == "lockstep" else None
         self.realtime = RealtimeSchedule(self.clock.period_s) if self.mode == "realtime" else None
-        self.timeouts = Timeouts(startup_s=g("startup_timeout_s"), ack_s=g("ack_timeout_s"),
-                                 lockstep_s=g("lockstep_timeout_s"))
+        self.timeouts = Timeouts(startup_s=g("startup_timeout_s"), ack_s=g("ack_timeout_s"))
         self.watchdog = Watchdog(self.timeouts, self.handshake, self.flow, self.lockstep, self.stats,
                                  begin_s=time.monotonic())
         self.run_info = RunInfo(self.mode, self.sim.fixation_m, params.pole_model, tuple(self.sim.render))
@@ -367,7 +366,7 @@ class SimNode(Node):
 
     def step_without_force(self, stamp_ns: int) -> None:
         self.get_logger().warning(
-            f"no force for frame {stamp_ns} ns within {self.timeouts.lockstep_s} s; applying 0 N")
+            f"no force for frame {stamp_ns} ns within {self.lockstep.timeout_s} s; applying 0 N")
         self.advance(0.0)
 
     # ---- summary ---------------------------------------------------------------------------

@@ -12,8 +12,8 @@ Checked in this order at every call of ``Watchdog.check`` (the node calls it eve
    up on and the sim stops (``drain_timeout``);
 5. a frame held back for a lagging recorder for ``ack_s`` is published: the recorder is
    declared stalled and no frame waits for it until it catches up (``recorder_stall``);
-6. lockstep: a frame without its force after ``lockstep_s`` is stepped with 0 N
-   (``lockstep_timeout``).
+6. lockstep: a frame without its force after the LockstepWait's ``timeout_s`` is stepped
+   with 0 N (``lockstep_timeout``).
 
 The watchdog changes the plain parts' state and counts; what touches the graph (publishing,
 logging, stopping) it asks of ``WatchdogActions``, which the node implements. Times are
@@ -43,7 +43,6 @@ class Timeouts:
 
     startup_s: float  # for the graph to assemble, and for the first episode's acks
     ack_s: float  # for the acks of every later start, a held frame, the final drain
-    lockstep_s: float  # for a lockstep frame's force
     start_repeat_s: float = START_REPEAT_S  # between publications of an unanswered start
 
     def ack_timeout_s(self, episode: int) -> float:

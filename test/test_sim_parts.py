@@ -292,7 +292,8 @@ def test_percentiles_are_reported_in_ms_and_json_written_whole(tmp_path):
 
 
 # ---- the watchdog ------------------------------------------------------------------------------
-TIMEOUTS = Timeouts(startup_s=60.0, ack_s=2.0, lockstep_s=1.0)
+TIMEOUTS = Timeouts(startup_s=60.0, ack_s=2.0)
+LOCKSTEP_TIMEOUT_S = 1.0
 
 
 class Node:
@@ -345,7 +346,7 @@ class Node:
 def watchdog(mode: str = "lockstep", recorders: int = 1, begin_s: float = 0.0):
     h = handshake(recorders=recorders)
     flow = RecorderFlow(recorders, 5, FRAMES)
-    lockstep = LockstepWait(TIMEOUTS.lockstep_s) if mode == "lockstep" else None
+    lockstep = LockstepWait(LOCKSTEP_TIMEOUT_S) if mode == "lockstep" else None
     stats = LoopStats()
     return Watchdog(TIMEOUTS, h, flow, lockstep, stats, begin_s), Node(h, flow, lockstep), stats
 
