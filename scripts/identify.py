@@ -21,16 +21,15 @@ import json
 import os
 import sys
 
+import numpy as np
+
+from cartpole_control.design import METHODS, identify
+from cartpole_control.limits import poles_and_zeros
+from cartpole_control.sysid.trajectories import from_bags, total_samples
+from cartpole_sim.cells import PLANT_SUFFIX, parse_cell_name
+from cartpole_sim.model import POLE_MODELS, CartpoleParams
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-import numpy as np  # noqa: E402
-
-from cartpole_control.design import METHODS, identify  # noqa: E402
-from cartpole_control.limits import poles_and_zeros  # noqa: E402
-from cartpole_control.sysid.trajectories import from_bags, total_samples  # noqa: E402
-from cartpole_sim.cells import PLANT_SUFFIX, parse_cell_name  # noqa: E402
-from cartpole_sim.model import POLE_MODELS, CartpoleParams  # noqa: E402
 
 
 def bag_cell(path: str) -> tuple[str, str | None]:
