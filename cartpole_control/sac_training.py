@@ -148,10 +148,11 @@ class Validation:
         self.env.sim.seed(seed + EVAL_SEED_OFFSET)
         self.episodes = episodes
 
-    def __call__(self, policy: SAC | SacController) -> dict:
-        """rollout.evaluate's score of the policy (mean_reward, success_rate, episodes, p25, p50,
-        p75, stderr), without the per-episode rewards."""
-        ctrl = policy if isinstance(policy, SacController) else SacController(policy)
+    def __call__(self, policy) -> dict:
+        """rollout.evaluate's score (mean_reward, success_rate, episodes, p25, p50, p75, stderr;
+        not the per-episode rewards) of `policy`: an SB3 SAC model, run as the node runs it
+        (SacController), or any controller with reset() and act(z [m]) -> force [N]."""
+        ctrl = SacController(policy) if isinstance(policy, SAC) else policy
         ev = evaluate(self.env.sim, ctrl, self.env.estimator, self.episodes)
         return {k: v for k, v in ev.items() if k != "rewards"}
 
@@ -338,10 +339,10 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
     cell_dir = run_dir(sensor, fixation_m, config)
     os.makedirs(cell_dir, exist_ok=True)
     z_env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=config.pole_model), forces=config.forces)
-    env = WithState(z_env)
-    model = load_or_create_model(sensor, z_env, env, cell_dir, config)
-    validation = Validation(sensor, fixation_m, config.pole_model, config.seed, estimator=z_env.estimator)
+    env, validation = WithState(z_env), None
     try:
+        model = load_or_create_model(sensor, z_env, env, cell_dir, config)
+        validation = Validation(sensor, fixation_m, config.pole_model, config.seed, estimator=z_env.estimator)
         cb = Progress(cell_dir, config.steps, config.max_episodes, config.checkpoint_every, validation,
                       model.num_timesteps, config.eval_trigger)
         remaining = config.steps - model.num_timesteps
@@ -361,7 +362,8 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
         shutil.copy(cb.csv_path, stem + "_episodes.csv")
     finally:
         env.close()
-        validation.close()
+        if validation is not None:
+            validation.close()
     return {"fixation": fixation_m, "sensor": sensor, "env_steps": meta["env_steps"], "episodes": meta["episodes"],
             "wall_s": meta["wall_s"], "mean_reward": final["mean_reward"], "success_rate": final["success_rate"]}
 
