@@ -8,7 +8,8 @@ size, epochs, wall time, machine, test RMSE normalized and in mm, learning curve
 learning curve. Training checkpoints every epoch beside the model (<cell>.ckpt, not shipped);
 rerunning the same command resumes a stopped or killed run from its last finished epoch
 (--fresh starts over). The defaults are the recipe of the shipped models (README, Perception).
-The last stdout line is a JSON list of the cells' metrics.
+The last stdout line is a JSON list of the cells' metrics. The training of cells is
+cartpole_perception/train_cells.py.
 
 Examples:
   python scripts/train_perception.py --fixations 1.0 --modalities depth
@@ -20,20 +21,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 
+from cartpole_perception.cnn import SPECS
+from cartpole_perception.train import SCHEDULES, TrainConfig
+from cartpole_perception.train_cells import check_device, train_cells
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-import torch  # noqa: E402
-
-from cartpole_perception.cnn import SPECS  # noqa: E402
-from cartpole_perception.dataset import generate  # noqa: E402
-from cartpole_perception.estimator import model_path  # noqa: E402
-from cartpole_perception.train import SCHEDULES, TrainConfig, train  # noqa: E402
-
-PAPER_BUDGET = {"images": 40000, "max_epochs": 1000}  # Sec. 3.2 and Appendix G
 DEFAULTS = TrainConfig()
 
 
@@ -61,41 +55,17 @@ def main(argv=None) -> int:
         ap.error("fixations must be in (0, 1]")
     if a.images < 10:
         ap.error("--images must be >= 10")
-    if a.device.startswith("cuda") and not torch.cuda.is_available():
-        ap.error(f"--device {a.device}: torch {torch.__version__} sees no CUDA device here")
-    if a.threads is not None:
-        if a.threads < 1:
-            ap.error("--threads must be >= 1")
-        torch.set_num_threads(a.threads)
+    if a.threads is not None and a.threads < 1:
+        ap.error("--threads must be >= 1")
     try:
+        check_device(a.device)
         cfg = TrainConfig(epochs=a.epochs, batch_size=a.batch_size, lr=a.lr, schedule=a.schedule,
                           patience=a.patience, seed=a.seed, arch=a.arch)
     except ValueError as e:
         ap.error(str(e))
     command = " ".join(["python", "scripts/train_perception.py"] + (sys.argv[1:] if argv is None else list(argv)))
-    results = []
-    for l0 in a.fixations:
-        for modality in a.modalities:
-            data = os.path.join(a.data_dir, f"{modality}_l0_{l0:.2f}")
-            generate(data, l0, modality, a.images, seed=a.seed)
-            out = model_path(modality, l0)
-            if a.model_dir:
-                out = os.path.join(a.model_dir, os.path.basename(out))
-            meta = train(data, out, cfg, device=a.device, fresh=a.fresh)
-            meta_path = os.path.splitext(out)[0] + ".json"
-            with open(meta_path) as f:
-                full = json.load(f)
-            full.update({"command": command, "seed": a.seed, "paper_budget": PAPER_BUDGET,
-                         "device_name": torch.cuda.get_device_name(a.device) if a.device.startswith("cuda")
-                         else platform.processor() or platform.machine()})
-            with open(meta_path, "w") as f:
-                json.dump(full, f, indent=1)
-            print(f"{modality} l0={l0}: test RMSE {meta['test_rmse_mm']:.3f} mm "
-                  f"(nRMSE {meta['test_nrmse_percent']:.4f}%), {meta['epochs_run']} epochs, "
-                  f"{meta['train_time_s']:.0f} s", file=sys.stderr)
-            results.append({"fixation": l0, "modality": modality, "nrmse_percent": meta["test_nrmse_percent"],
-                            "rmse_mm": meta["test_rmse_mm"], "epochs": meta["epochs_run"],
-                            "images": meta["dataset_size"], "train_time_s": meta["train_time_s"]})
+    results = train_cells(a.fixations, a.modalities, cfg, a.images, a.data_dir, a.model_dir, a.device, a.fresh,
+                          command, a.threads)
     print(json.dumps(results))
     return 0
 
