@@ -61,11 +61,12 @@ def rows_in(directory: str, paper: dict) -> list[dict]:
 
 def shipped_table(shipped: list[dict]) -> list[str]:
     """The markdown lines of the shipped policies' table, in the order given."""
-    lines = ["| sensor | l0 | env steps (budget) | wall s | stopped early at | mean reward | success | "
-             "paper RL mean / success |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| sensor | l0 | plant | env steps (budget) | wall s | stopped early at | mean reward | success | "
+             "paper RL mean / success |", "|---|---|---|---|---|---|---|---|---|"]
     for r in shipped:
         p = r["paper"] or ("nan", "nan")
-        lines.append(f"| {r['sensor']} | {r['fixation']} | {r['env_steps']:,} ({r['budget']:,}) | {r['wall_s']:.0f} | "
+        plant = "rod" if r["pole_model"] == "uniform_rod" else "point mass"
+        lines.append(f"| {r['sensor']} | {r['fixation']} | {plant} | {r['env_steps']:,} ({r['budget']:,}) | {r['wall_s']:.0f} | "
                      f"{r['stopped_early_at'] or '-'} | {r['mean_reward']:.1f} | {r['success_rate']:.2f} | "
                      f"{p[0]} / {p[1]} |")
     return lines
@@ -123,7 +124,9 @@ def plot_curves(rows: list[dict], png: str) -> None:
         for r in sorted((r for r in rows if r["sensor"] == sensor), key=lambda r: -r["fixation"]):
             s, w = r["_curve"]
             if len(w) >= episode_log.WINDOW:
-                ax.plot(s[episode_log.WINDOW - 1:], episode_log.running_mean(w), label=f"l0 = {r['fixation']}")
+                rod = r["pole_model"] == "uniform_rod"
+                ax.plot(s[episode_log.WINDOW - 1:], episode_log.running_mean(w), ":" if rod else "-",
+                        label=f"l0 = {r['fixation']}" + (", rod" if rod else ""))
         ax.set_title(f"SAC, {sensor} z")
         ax.set_xlabel("env steps")
         ax.axhline(500, color="gray", lw=0.5)
@@ -145,7 +148,7 @@ def write_report(out_dir: str = REPORT_DIR, policy_dir: str = POLICY_DIR,
         raise MissingPolicies(f"no SAC policy metadata in {policy_dir}: train with scripts/train_sac.py")
     ablation = rows_in(ablation_dir, paper)
     os.makedirs(out_dir, exist_ok=True)
-    shipped.sort(key=lambda r: (SENSOR_ORDER[r["sensor"]], -r["fixation"]))
+    shipped.sort(key=lambda r: (r["pole_model"] != "point_mass", SENSOR_ORDER[r["sensor"]], -r["fixation"]))
     lines = report_lines(shipped, ablation)
     with open(os.path.join(out_dir, "sac.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
