@@ -315,7 +315,7 @@ def test_sac_report_tables_the_policies_and_the_distinct_runs(tmp_path):
     assert [r["name"] for r in rows] == ["sac_true_l0_0.90", "sac_depth_l0_1.00", "sac_true_l0_0.90_raw",
                                          "sac_true_l0_0.90_u10"]
     assert rows[0]["blocks"] == [20.0, 50.0] and rows[0]["paper"] == (500.0, 1.0)
-    assert "| true | 0.9 | 10,000 (20,000) | 12 | 9000 | 321.0 | 0.25 | 500.0 / 1.0 |" in lines
+    assert "| true | 0.9 | point mass | 10,000 (20,000) | 12 | 9000 | 321.0 | 0.25 | 500.0 / 1.0 |" in lines
     runs = [line.split(" | ")[0] for line in lines if line.startswith("| sac_")]
     assert runs == ["| sac_true_l0_0.90", "| sac_true_l0_0.90_raw"]  # the _u10 copy of the shipped run once
     assert any("raw history / its spread" in line for line in lines)
