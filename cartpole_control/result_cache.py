@@ -55,14 +55,26 @@ def source_files(paths: Iterable[str], root: str = REPO_ROOT) -> list[str]:
     return sorted(out)
 
 
+_CODE: dict[tuple[str, int, int], bytes] = {}  # (path, mtime [ns], size [B]) -> its code
+
+
+def _code(path: str) -> bytes:
+    """One file's syntax tree without docstrings, dumped (parsed once per version of the file)."""
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size)
+    if key not in _CODE:
+        with open(path, encoding="utf-8") as f:
+            tree = _without_docstrings(ast.parse(f.read(), path))
+        _CODE[key] = ast.dump(tree).encode()
+    return _CODE[key]
+
+
 def source_digest(paths: Iterable[str], root: str = REPO_ROOT) -> str:
     """Digest of the code in the .py files under `paths`: their syntax trees without
     docstrings (comments and formatting do not count, any change to the code does)."""
     h = hashlib.sha256()
     for rel in source_files(paths, root):
-        with open(os.path.join(root, rel), encoding="utf-8") as f:
-            tree = _without_docstrings(ast.parse(f.read(), rel))
-        h.update(rel.replace(os.sep, "/").encode() + b"\0" + ast.dump(tree).encode() + b"\0")
+        h.update(rel.replace(os.sep, "/").encode() + b"\0" + _code(os.path.join(root, rel)) + b"\0")
     return h.hexdigest()[:DIGEST_CHARS]
 
 
