@@ -28,6 +28,7 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -82,8 +83,9 @@ def sac_policy(sensor: str, fixation_m: float, tmpdir: str) -> tuple[str, bool]:
     return path, False
 
 
-def make_controller(name: str, sensor: str, fixation_m: float, sac_path: str):
-    """The shipped H-infinity controller, or the SAC policy at sac_path (shipped or untrained)."""
+def make_controller(name: str, sensor: str, fixation_m: float, sac_path: str) -> Any:
+    """The shipped H-infinity controller, or the SAC policy at sac_path (shipped or untrained):
+    either answers act(z [m]) with a force [N]."""
     from cartpole_control.rollout import shipped_controller
     from cartpole_control.sac import SacController
 

@@ -14,16 +14,16 @@ from __future__ import annotations
 import json
 import time
 import zlib
-from typing import TextIO
+from typing import Any, Callable, TextIO
 
 from websockets.exceptions import ConnectionClosed
-from websockets.sync.client import connect
+from websockets.sync.client import ClientConnection, connect
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 
 
-def values(schema_name: str, msg) -> dict:
-    """The fields a test compares, by message type."""
+def values(schema_name: str, msg: Any) -> dict:
+    """The fields a test compares of a decoded message (mcap_ros2), by its schema's type name."""
     name = schema_name.split("/")[-1]
     if name == "WrenchStamped":
         return {"force_x": msg.wrench.force.x}
@@ -52,14 +52,14 @@ class Client:
         self.decode = decode
         self.channels: dict[int, dict] = {}  # channel id -> advertised channel
         self.subscriptions: dict[int, dict] = {}  # subscription id -> channel
-        self.decoders: dict[int, object] = {}
+        self.decoders: dict[int, Callable[[bytes], Any] | None] = {}
         self.counts: dict[str, int] = {}
         self.nbytes: dict[str, int] = {}
         self.first_s = self.last_s = None
         self.server_info = None
         self.subprotocol = None
 
-    def open(self, timeout_s: float):
+    def open(self, timeout_s: float) -> ClientConnection:
         """Connect, retrying every 0.1 s until timeout_s [s] passes (then the last error)."""
         deadline = time.monotonic() + timeout_s
         while True:
@@ -73,7 +73,7 @@ class Client:
                     raise
                 time.sleep(0.1)
 
-    def on_text(self, ws, text: str) -> None:
+    def on_text(self, ws: ClientConnection, text: str) -> None:
         """serverInfo is kept; each advertised channel of a wanted topic is subscribed to."""
         msg = json.loads(text)
         op = msg.get("op")
@@ -90,7 +90,7 @@ class Client:
             if subs:
                 ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
-    def decoder(self, ch: dict):
+    def decoder(self, ch: dict) -> Callable[[bytes], Any] | None:
         """The payload decoder of a channel (ros2msg/cdr with its advertised schema, json), or None."""
         if ch["id"] not in self.decoders:
             if ch["encoding"] == "cdr" and ch.get("schemaEncoding") == "ros2msg":
