@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 from cartpole_sim.cells import DEFAULT_POLE_MODEL, cell_name
 
-from .result_cache import REPO_ROOT, trajectories_digest
+from cartpole_sim.result_store import REPO_ROOT
+from .result_cache import trajectories_digest
 from .sysid.trajectories import Trajectory, from_bags, total_samples
 
 SYSID_ROOT = os.path.join(REPO_ROOT, "bags", "sysid")

@@ -30,7 +30,8 @@ from .closed_loop_noise import closed_loop_document, closed_loop_noise, closed_l
 from .hinf import CONTROLLER_DIR
 from .ident_check import IO_METHODS, ident_document, ident_rows
 from .noise_study import NOISE_SIGMAS_M, noise_design, noise_document, noise_table
-from .result_cache import CACHE_DIR, REPO_ROOT, ResultCache
+from cartpole_sim.result_store import REPO_ROOT, ResultStore
+from .result_cache import CACHE_DIR
 from .sample_complexity import BUDGETS, fig4_rows, plot_fig4
 from .shipped_table import shipped_document, shipped_rows
 from .tab2 import tab2_document, tab2_markdown, tab2_rows
@@ -96,7 +97,7 @@ class ReportRows:
     shipped: list[str] = field(default_factory=list)
 
 
-def compute(plan: ReportPlan, cache: ResultCache) -> ReportRows:
+def compute(plan: ReportPlan, cache: ResultStore) -> ReportRows:
     """Every section's rows (cached designs and runs reused)."""
     eps, nu = chosen_weights(plan.pole_model, plan.weights)
     p, out = plan.params, ReportRows()
@@ -166,7 +167,7 @@ def run_report(plan: ReportPlan) -> list[dict]:
     """Check the data, compute, write; the results.json rows. cell_data.MissingData (nothing
     computed or written) if a needed cell was not recorded."""
     require_cells(plan.bags_root, plan.needed_cells(), plan.pole_model)
-    rows = compute(plan, ResultCache(plan.cache))
+    rows = compute(plan, ResultStore(plan.cache))
     written = write(plan, rows)
     for name in ("tab2.md", "closed_loop_noise.md", "noise.md"):
         if name in written:

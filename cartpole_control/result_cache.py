@@ -1,81 +1,28 @@
-"""A resumable cache of computed results, keyed on what produced them.
+"""The control report's cache: the project's result store under runs/control/, and the digest
+of recorded data its keys use.
 
-A long report (scripts/control_report.py: hours of designs and closed-loop runs) appends each
-result to a JSON-lines file as it is computed, so an interrupted run resumes. An entry is only
-reused when it was produced by the same code from the same input: its key is
-
-    <what>|code:<digest of the source files that computed it>|data:<digest of its input>
-
-so a changed synthesis, identification, simulator or perception (or recollected bags, or a
-retrained CNN) misses the cache and is recomputed instead of silently reusing old results.
-The code digest is taken over each file's syntax tree without docstrings and comments, so a
-reworded docstring does not invalidate hours of results; any change to what runs does.
-
-The cache lives under runs/ (gitignored, CACHE_DIR), never beside the committed reports.
+The store, the code and file digests and the key form are cartpole_sim/result_store.py (the
+sweep keeps its cells in the same store); they are named here too (``ResultCache`` is that
+``ResultStore``) because the modules whose code keys the cached designs import them from here,
+and an import edit there would change their digest and invalidate hours of designs. Here:
+the cache's directory (gitignored) and ``trajectories_digest``, the identity of recorded bags
+as the designs see them.
 """
 from __future__ import annotations
 
-import ast
 import hashlib
-import json
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
+from cartpole_sim.result_store import DIGEST_CHARS, REPO_ROOT
+from cartpole_sim.result_store import ResultStore as ResultCache  # noqa: F401 (named here, see above)
+from cartpole_sim.result_store import cache_key, combine, file_digest, source_digest, source_files  # noqa: F401
+
 from .sysid.trajectories import Trajectory
 
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CACHE_DIR = os.path.join(REPO_ROOT, "runs", "control")
-DIGEST_CHARS = 12
-
-
-def _without_docstrings(tree: ast.AST) -> ast.AST:
-    for node in ast.walk(tree):
-        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
-            body = node.body
-            if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None), ast.Constant) \
-                    and isinstance(body[0].value.value, str):
-                node.body = body[1:] or [ast.Pass()]
-    return tree
-
-
-def source_files(paths: Iterable[str], root: str = REPO_ROOT) -> list[str]:
-    """The .py files named by `paths` (relative to `root`; a directory stands for its .py
-    files), sorted; FileNotFoundError for a path that does not exist."""
-    out = set()
-    for p in paths:
-        full = os.path.join(root, p)
-        if os.path.isdir(full):
-            out.update(os.path.join(p, f) for f in os.listdir(full) if f.endswith(".py"))
-        elif os.path.isfile(full):
-            out.add(p)
-        else:
-            raise FileNotFoundError(f"source {p} of a cache key does not exist under {root}")
-    return sorted(out)
-
-
-_CODE: dict[tuple[str, int, int], bytes] = {}  # (path, mtime [ns], size [B]) -> its code
-
-
-def _code(path: str) -> bytes:
-    """One file's syntax tree without docstrings, dumped (parsed once per version of the file)."""
-    st = os.stat(path)
-    key = (path, st.st_mtime_ns, st.st_size)
-    if key not in _CODE:
-        with open(path, encoding="utf-8") as f:
-            tree = _without_docstrings(ast.parse(f.read(), path))
-        _CODE[key] = ast.dump(tree).encode()
-    return _CODE[key]
-
-
-def source_digest(paths: Iterable[str], root: str = REPO_ROOT) -> str:
-    """Digest of the code in the .py files under `paths`: their syntax trees without
-    docstrings (comments and formatting do not count, any change to the code does)."""
-    h = hashlib.sha256()
-    for rel in source_files(paths, root):
-        h.update(rel.replace(os.sep, "/").encode() + b"\0" + _code(os.path.join(root, rel)) + b"\0")
-    return h.hexdigest()[:DIGEST_CHARS]
 
 
 def trajectories_digest(trajs: Sequence[Trajectory]) -> str:
@@ -88,53 +35,3 @@ def trajectories_digest(trajs: Sequence[Trajectory]) -> str:
             h.update(str(a.shape).encode())
             h.update(a.tobytes())
     return h.hexdigest()[:DIGEST_CHARS]
-
-
-def file_digest(path: str) -> str:
-    """Digest of a file's bytes (a shipped controller, a CNN's weights)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:DIGEST_CHARS]
-
-
-def combine(*digests: str) -> str:
-    """One digest of several (e.g. the bags' and a CNN's)."""
-    return hashlib.sha256("|".join(digests).encode()).hexdigest()[:DIGEST_CHARS]
-
-
-def cache_key(what: str, code: str, data: str) -> str:
-    """'<what>|code:<code>|data:<data>'."""
-    return f"{what}|code:{code}|data:{data}"
-
-
-class ResultCache:
-    """Rows (dicts with a 'key') in a JSON-lines file, appended as they are computed; the last
-    row of a key wins and a line torn by a kill is skipped. Nothing is written until put()."""
-
-    def __init__(self, path: str) -> None:
-        self.path = path
-        self.rows: dict[str, dict] = {}
-        if os.path.exists(path):
-            with open(path) as f:
-                for line in f:
-                    try:
-                        row = json.loads(line)
-                    except ValueError:
-                        continue  # a line torn by a kill
-                    if isinstance(row, dict) and "key" in row:
-                        self.rows[row["key"]] = row
-
-    def get(self, key: str) -> dict | None:
-        return self.rows.get(key)
-
-    def put(self, row: dict) -> dict:
-        self.rows[row["key"]] = row
-        os.makedirs(os.path.dirname(os.path.abspath(self.path)), exist_ok=True)
-        with open(self.path, "a") as f:
-            f.write(json.dumps(row) + "\n")
-        return row
-
-    def __len__(self) -> int:
-        return len(self.rows)

@@ -14,13 +14,13 @@ from cartpole_sim.model import CartpoleParams
 
 from .cell_data import CellData
 from .design_rows import design_row
-from .result_cache import ResultCache
+from cartpole_sim.result_store import ResultStore
 
 BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix D
 FIG4_METHODS = ("arxhk", "n4sid")
 
 
-def fig4_rows(cache: ResultCache, cell: CellData, fixation_m: float, sensor: str, budgets: Sequence[int],
+def fig4_rows(cache: ResultStore, cell: CellData, fixation_m: float, sensor: str, budgets: Sequence[int],
               methods: Sequence[str], datasets: int, epsilon: float, nu: float, iterations: int = 10,
               params: CartpoleParams = CartpoleParams(), progress: Callable[[int], object] = lambda n: None
               ) -> list[dict]:

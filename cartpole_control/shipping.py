@@ -27,7 +27,7 @@ from .cell_data import SYSID_ROOT, cell_dir, load_cell, require_cells
 from .design import identify, max_angle, score
 from .hinf import CONTROLLER_DIR, controller_path, save_controller
 from .hinf_synthesis import PAPER_EPSILON
-from .result_cache import REPO_ROOT
+from cartpole_sim.result_store import REPO_ROOT
 from .weight_selection import EPSILON_GRID, NOISE_WEIGHT_GRID, choose_weights, design_or_none, weights_key
 
 

@@ -15,7 +15,7 @@ from cartpole_sim.paper import PAPER
 
 from .cell_data import CellData
 from .design_rows import design_row
-from .result_cache import ResultCache
+from cartpole_sim.result_store import ResultStore
 
 TAB2_TRAJECTORIES = 100
 TAB2_N4SID_SAMPLES = 20000
@@ -32,7 +32,7 @@ def paper_tab2(path: str = PAPER) -> dict[float, list[float]]:
         return {}
 
 
-def tab2_rows(cache: ResultCache, cell: CellData, fixation_m: float, sensors: Sequence[str],
+def tab2_rows(cache: ResultStore, cell: CellData, fixation_m: float, sensors: Sequence[str],
               eps: Mapping[str, float], nu: Mapping[str, float], iterations: int = 10,
               params: CartpoleParams = CartpoleParams()) -> list[dict]:
     """The designs of one fixation's row, on the true-z `cell`: full-state per sensor, N4SID."""

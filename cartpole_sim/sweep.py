@@ -4,7 +4,7 @@ A cell is (fixation l0, sensor, controller, seed, pole model). ``run_cell`` star
 lockstep on its own ROS_DOMAIN_ID (discovery kept on this host, so parallel cells do not hear
 each other), records it to ``<bag root>/<cell>/`` and scores it from that bag's episode events:
 mean reward (steps survived), success rate (reached 500 steps), reward percentiles 25/50/75,
-steps/s. ``ResultStore`` appends each finished cell to ``STORE/cells.jsonl`` at once, so an
+steps/s. A ``result_store.ResultStore`` (``sweep_store``) appends each finished cell to ``STORE/cells.jsonl`` at once, so an
 interrupted sweep loses no finished cell and a rerun resumes with the cells that are missing.
 Each record carries its ``provenance`` (``provenance``: a hash of the package's code and of
 every shipped file the cell's graph loads); a rerun skips a cell only if a record of the same
@@ -14,7 +14,6 @@ Backends: ``local`` (a process pool) and ``ray`` (one Ray task per cell); both c
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -26,6 +25,7 @@ from itertools import product
 
 from .bags.reader import BagReader
 from .cells import DEFAULT_POLE_MODEL, cell_name
+from .result_store import ResultStore, file_digest, source_digest
 from .episode import score
 from .graph import GraphSpec, run_graph
 
@@ -57,30 +57,15 @@ def grid(fixations, sensors, controllers, seeds, episodes: int,
             for pm, f, s, c, seed in product(pole_models, fixations, sensors, controllers, seeds)]
 
 
-_PACKAGES = ("cartpole_sim", "cartpole_perception", "cartpole_control")
+# Every package directory of .py files the graph runs (source_digest does not descend).
+_SOURCES = ("cartpole_sim", "cartpole_sim/bags", "cartpole_perception", "cartpole_control",
+            "cartpole_control/sysid")
 
 
 def code_version() -> str:
-    """A hash of every .py file of the package (paths and contents): what ran a cell."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    h = hashlib.sha256()
-    for pkg in _PACKAGES:
-        for d, dirs, files in sorted(os.walk(os.path.join(root, pkg))):
-            dirs.sort()
-            for name in sorted(f for f in files if f.endswith(".py")):
-                path = os.path.join(d, name)
-                h.update(os.path.relpath(path, root).encode())
-                with open(path, "rb") as f:
-                    h.update(f.read())
-    return h.hexdigest()[:16]
-
-
-def _file_hash(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
+    """The digest of the package's code (result_store.source_digest: docstrings and comments do
+    not count): what ran a cell."""
+    return source_digest(_SOURCES)
 
 
 def cell_inputs(cell: Cell) -> dict[str, str]:
@@ -97,7 +82,7 @@ def cell_inputs(cell: Cell) -> dict[str, str]:
         paths.append(policy_path(cell.sensor, cell.fixation, cell.pole_model))
     if cell.sensor != "true":
         paths.append(model_path(cell.sensor, cell.fixation))
-    return {os.path.basename(p): _file_hash(p) if os.path.exists(p) else "missing" for p in paths}
+    return {os.path.basename(p): file_digest(p) if os.path.exists(p) else "missing" for p in paths}
 
 
 def provenance(cell: Cell, code: str | None = None) -> dict:
@@ -145,30 +130,9 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False
             "bag": bag, "provenance": cell_provenance or provenance(cell)}
 
 
-class ResultStore:
-    """OUT/cells.jsonl: one JSON line per finished cell, written (and flushed) as it finishes."""
-
-    def __init__(self, out_dir: str) -> None:
-        os.makedirs(out_dir, exist_ok=True)
-        self.path = os.path.join(out_dir, "cells.jsonl")
-
-    def load(self) -> dict[str, dict]:
-        done = {}
-        if os.path.exists(self.path):
-            with open(self.path) as f:
-                for line in f:
-                    try:
-                        rec = json.loads(line)
-                    except json.JSONDecodeError:
-                        continue  # a line torn by a killed writer: that cell reruns
-                    done[rec["key"]] = rec
-        return done
-
-    def add(self, record: dict) -> None:
-        with open(self.path, "a") as f:
-            f.write(json.dumps(record) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+def sweep_store(directory: str) -> ResultStore:
+    """DIR/cells.jsonl: one record per finished cell, written and flushed as it finishes."""
+    return ResultStore(os.path.join(directory, "cells.jsonl"))
 
 
 def _progress_file(cell: Cell) -> str:
@@ -204,7 +168,7 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    store = ResultStore(out_dir)
+    store = sweep_store(out_dir)
     done = store.load()
     code = code_version()
     current = {c.key: provenance(c, code) for c in cells}
@@ -220,7 +184,7 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
         done.pop(c.key, None)  # a record of other code or inputs is replaced, not returned
 
     def finished(rec):
-        store.add(rec)
+        store.put(rec)
         done[rec["key"]] = rec
         if on_result:
             on_result(rec)

@@ -224,13 +224,13 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, backend: st
 
     from tqdm import tqdm
 
-    from .sweep import ResultStore, code_version, provenance, run_sweep
+    from .sweep import code_version, provenance, run_sweep, sweep_store
 
     if fresh and report_only:
         raise ValueError("fresh and report_only exclude each other")
     t0 = time.monotonic()
     os.makedirs(out_dir, exist_ok=True)
-    store = ResultStore(store_dir or out_dir)
+    store = sweep_store(store_dir or out_dir)
     if fresh and os.path.exists(store.path):
         os.remove(store.path)
     done = store.load()

@@ -2,8 +2,8 @@
 """The uniform rod (the paper's simulated pole) beside the point mass (its theory), against Tab. 1.
 
 Reads the point-mass sweep (--point-mass, default reports/sweep/results.json) and the rod sweep
-(--rod, default reports/plants/rod/results.json, rewritten from every rod cell stored in
-runs/sweep/plants_rod/cells.jsonl when that store is here) and writes OUT/plants.md, plants.json and
+(--rod, default reports/plants/rod/results.json; with --run rewritten from every rod cell
+stored in runs/sweep/plants_rod/cells.jsonl) and writes OUT/plants.md, plants.json and
 plants.png (cartpole_control/plant_comparison.py): per cell the paper's, the rod's and the
 point mass's mean reward and success, each plant's Theorem 1 bound and the shipped H-infinity
 controller's ||T||inf, and the paper's trends per plant. With --run, the rod sweep's missing
@@ -46,30 +46,31 @@ def main(argv=None) -> int:
     ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS))
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--store", default=None, metavar="DIR",
+                    help="--run: where the rod cells are kept (default runs/sweep/plants_rod)")
     ap.add_argument("--perception-episodes", type=int, default=0,
                     help="also measure the depth CNN's error along this many balancing episodes of each "
                          "plant and l0 (0: keep the figures of an earlier plants.json)")
     a = ap.parse_args(argv)
     rod_out = os.path.dirname(a.rod)
-    store = os.path.join(ROOT, "runs", "sweep", "plants_rod")
+    store = a.store or os.path.join(ROOT, "runs", "sweep", "plants_rod")
     command = " ".join(["python", "scripts/plants_report.py"] + (argv if argv is not None else sys.argv[1:]))
-    try:
-        if a.run:
-            cells = grid(a.fixations, a.sensors, list(CONTROLLERS), [0], a.episodes, ("uniform_rod",))
-            missing = missing_models(cells)
-            if missing:
-                print("plants_report: shipped rod files missing:\n  " + "\n  ".join(missing), file=sys.stderr)
-                return 2
+    if a.run:
+        cells = grid(a.fixations, a.sensors, list(CONTROLLERS), [0], a.episodes, ("uniform_rod",))
+        missing = missing_models(cells)
+        if missing:
+            print("plants_report: shipped rod files missing:\n  " + "\n  ".join(missing), file=sys.stderr)
+            return 2
+        try:
             run_and_report(cells, rod_out, os.path.join(ROOT, "bags", "sweep", "plants_rod"), command,
                            workers=a.workers, store_dir=store)
-        # the rod sweep's report over every stored rod cell, whichever run made it
-        every = grid(a.fixations, list(SENSORS), list(CONTROLLERS), [0], a.episodes, ("uniform_rod",))
-        if os.path.exists(os.path.join(store, "cells.jsonl")):
+            # the rod sweep's report over every stored rod cell, whichever run made it
+            every = grid(a.fixations, list(SENSORS), list(CONTROLLERS), [0], a.episodes, ("uniform_rod",))
             run_and_report(every, rod_out, "", command, report_only=True, store_dir=store)
-    except KeyboardInterrupt:
-        print(f"\nplants_report: interrupted; finished cells are in {store}/cells.jsonl, rerun to resume",
-              file=sys.stderr)
-        return 130
+        except KeyboardInterrupt:
+            print(f"\nplants_report: interrupted; finished cells are in {store}/cells.jsonl, rerun to resume",
+                  file=sys.stderr)
+            return 130
     perception = (perception_error_by_plant(a.fixations, "depth", a.perception_episodes)
                   if a.perception_episodes > 0 else None)
     try:

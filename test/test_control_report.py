@@ -15,8 +15,7 @@ from cartpole_control.closed_loop_noise import closed_loop_table
 from cartpole_control.control_report import ReportPlan, results_json, ReportRows, run_report
 from cartpole_control.ident_check import roots
 from cartpole_control.noise_study import noise_table, noisy
-from cartpole_control.result_cache import (ResultCache, cache_key, source_digest, source_files,
-                                           trajectories_digest)
+from cartpole_control.result_cache import trajectories_digest
 from cartpole_control.shipped_table import shipped_rows
 from cartpole_control.shipping import pick_median
 from cartpole_control.sysid.trajectories import Trajectory, total_samples
@@ -24,6 +23,7 @@ from cartpole_control.tab2 import tab2_markdown
 from cartpole_control.weight_selection import chosen_weights, weights_key
 from cartpole_sim.episode import EpisodeRules
 from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
+from cartpole_sim.result_store import ResultStore, cache_key, source_digest, source_files
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -91,12 +91,12 @@ def test_trajectories_digest_is_the_data_not_the_object():
 
 def test_result_cache_persists_skips_a_torn_line_and_writes_nothing_until_put(tmp_path):
     path = str(tmp_path / "sub" / "cache.jsonl")
-    c = ResultCache(path)
+    c = ResultStore(path)
     assert c.get("k") is None and not os.path.exists(path)
     c.put({"key": cache_key("k", "c1", "d1"), "value": 1.5})
     with open(path, "a") as f:
         f.write('{"key": "torn", "val')  # a kill mid-line
-    again = ResultCache(path)
+    again = ResultStore(path)
     assert len(again) == 1
     assert again.get("k|code:c1|data:d1")["value"] == 1.5
 
@@ -119,21 +119,21 @@ def angles(monkeypatch):
 def test_design_row_is_computed_once_then_reused_and_recomputed_when_the_code_changes(tmp_path, angles,
                                                                                          monkeypatch):
     cell = cell_of(linear_episodes(40))
-    cache = ResultCache(str(tmp_path / "c.jsonl"))
+    cache = ResultStore(str(tmp_path / "c.jsonl"))
     args = (cache, cell, "fullstate", 1.0, 1000, 0, 0.01, ["true"], "true", 3)
     r = design_rows.design_row(*args)
     assert r["stable_with_true"] and r["angles"] == {"true": 1.25} and r["samples"] == 1000
     assert r["hinf_T"] >= r["bound"] > 1.0  # Theorem 1 at l0 = 1 (ZOH: 1.055)
     assert angles == [(1.0, "true", 3, "point_mass")]
     assert design_rows.design_row(*args) == r and len(angles) == 1  # reused
-    assert ResultCache(cache.path).get(r["key"]) == r  # and resumable from the file
+    assert ResultStore(cache.path).get(r["key"]) == r  # and resumable from the file
     monkeypatch.setattr(design_rows, "source_digest", lambda paths: "changedcode0")
     r2 = design_rows.design_row(*args)
     assert r2["key"] != r["key"] and len(angles) == 2  # a changed synthesis is not reused
 
 
 def test_design_row_keys_on_the_data_and_records_a_budget_too_small_for_the_method(tmp_path, angles):
-    cache = ResultCache(str(tmp_path / "c.jsonl"))
+    cache = ResultStore(str(tmp_path / "c.jsonl"))
     a, b = cell_of(linear_episodes(40, seed=0)), cell_of(linear_episodes(40, seed=1))
     ra = design_rows.design_row(cache, a, "fullstate", 1.0, 1000, 0, 0.01, ["true"], "true", 3)
     rb = design_rows.design_row(cache, b, "fullstate", 1.0, 1000, 0, 0.01, ["true"], "true", 3)
@@ -145,7 +145,7 @@ def test_design_row_keys_on_the_data_and_records_a_budget_too_small_for_the_meth
 
 def test_design_row_with_whole_trajectories_takes_a_seeded_subset(tmp_path, angles):
     trajs = linear_episodes(30)
-    cache = ResultCache(str(tmp_path / "c.jsonl"))
+    cache = ResultStore(str(tmp_path / "c.jsonl"))
     r = design_rows.design_row(cache, cell_of(trajs), "fullstate", 1.0, None, 0, 0.01, ["true"], "true", 3,
                                trajectories=10)
     idx = np.random.default_rng(0).permutation(len(trajs))[:10]

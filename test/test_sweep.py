@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cartpole_sim.episode import score
-from cartpole_sim.sweep import Cell, ResultStore, grid, rewards_from_bag, run_sweep
+from cartpole_sim.sweep import Cell, grid, rewards_from_bag, run_sweep, sweep_store
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -26,8 +26,8 @@ def test_grid_order_keys_and_score():
 
 
 def test_store_skips_a_torn_line(tmp_path):
-    store = ResultStore(str(tmp_path))
-    store.add({"key": "a", "mean_reward": 1.0})
+    store = sweep_store(str(tmp_path))
+    store.put({"key": "a", "mean_reward": 1.0})
     with open(store.path, "a") as f:
         f.write('{"key": "b", "mean_')  # a writer killed mid-line
     assert list(store.load()) == ["a"]
@@ -58,7 +58,7 @@ def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_pat
         assert rewards_from_bag(r["bag"]) == r["rewards"]
     remote = run_sweep(_cells(), str(tmp_path / "ray"), backend="ray")
     assert [r["rewards"] for r in remote] == [r["rewards"] for r in local]
-    assert len(ResultStore(str(tmp_path / "ray")).load()) == 2
+    assert len(sweep_store(str(tmp_path / "ray")).load()) == 2
 
 
 def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path):
@@ -68,7 +68,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
            "--bags", str(tmp_path / "bags"), "--store", str(tmp_path / "store")]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    store = ResultStore(str(tmp_path / "store"))
+    store = sweep_store(str(tmp_path / "store"))
     try:
         t0 = time.monotonic()
         while not store.load() and time.monotonic() - t0 < 120:
