@@ -139,7 +139,7 @@ def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_p
 
     cells = grid([1.0], ["true", "depth"], ["hinf"], [0], 3)
     code = code_version()
-    assert len(code) == 16 and code == code_version()
+    assert len(code) == 12 and code == code_version()
     inputs = cell_inputs(cells[1])
     assert set(inputs) == {"depth_l0_1.00.pt", os.path.basename(
         __import__("cartpole_control.hinf", fromlist=["x"]).controller_path("depth", 1.0))}
