@@ -18,57 +18,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
-import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 from tqdm import tqdm
 
-from cartpole_sim.bags.reader import BagReader
-from cartpole_sim.cells import SENSORS, cell_name
-from cartpole_sim.graph import GraphError, GraphSpec, run_graph
+from cartpole_control.sysid.collection import collect_cell
+from cartpole_sim.cells import SENSORS
+from cartpole_sim.graph import GraphError
 from cartpole_sim.model import POLE_MODELS
 
-
-def cell_dir(out: str, sensor: str, fixation: float, pole_model: str = "point_mass") -> str:
-    return os.path.join(out, cell_name(sensor, fixation, pole_model))
-
-
-def part_complete(path: str, episodes: int) -> bool:
-    if not os.path.exists(os.path.join(path, "metadata.yaml")):
-        return False
-    reader = BagReader(path)
-    return not reader.truncated and len(reader.episode_events()) >= episodes
-
-
-def collect_cell(out: str, sensor: str, fixation: float, episodes: int, part_episodes: int,
-                 seed: int, domain_id: int, bar, pole_model: str = "point_mass") -> dict:
-    cdir = cell_dir(out, sensor, fixation, pole_model)
-    os.makedirs(cdir, exist_ok=True)
-    parts = (episodes + part_episodes - 1) // part_episodes
-    steps, wall = 0, 0.0
-    for k in range(parts):
-        n = min(part_episodes, episodes - k * part_episodes)
-        path = os.path.join(cdir, f"part_{k:03d}")
-        if part_complete(path, n):
-            bar.update(n)
-            continue
-        shutil.rmtree(path, ignore_errors=True)  # a part cut short is recorded again whole
-        spec = GraphSpec(controller="excitation", sensor=sensor, fixation=fixation, episodes=n,
-                         pole_model=pole_model, seed=seed * 100003 + k, domain_id=domain_id, bag=path)
-        t0 = time.monotonic()
-        result = run_graph(spec, timeout_s=60 + 2.0 * n * (5 if sensor != "true" else 1))
-        wall += time.monotonic() - t0
-        steps += result["steps"]
-        bar.update(n)
-    with open(os.path.join(cdir, "collection.json"), "w") as f:
-        json.dump({"sensor": sensor, "fixation": fixation, "pole_model": pole_model, "episodes": episodes, "parts": parts,
-                   "part_episodes": part_episodes, "seed": seed, "excitation_n": 10.0,
-                   "command": " ".join(["python", "scripts/collect_sysid.py"] + sys.argv[1:])}, f, indent=1)
-    return {"fixation": fixation, "sensor": sensor, "pole_model": pole_model, "episodes": episodes, "dir": cdir,
-            "new_steps": steps, "steps_per_s": steps / wall if wall else None}
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def main(argv=None) -> int:
@@ -89,12 +49,13 @@ def main(argv=None) -> int:
     if any(not 0 < f <= 1.0 for f in a.fixations):
         ap.error("fixations must be in (0, 1]")
     cells = [(f, s) for f in a.fixations for s in a.sensors]
+    command = " ".join(["python", "scripts/collect_sysid.py"] + (argv if argv is not None else sys.argv[1:]))
     results = []
     with tqdm(total=a.episodes * len(cells), unit="ep", desc="collect") as bar:
         for f, s in cells:
             try:
                 results.append(collect_cell(a.out, s, f, a.episodes, a.part_episodes, a.seed,
-                                            a.domain_id, bar, a.pole_model))
+                                            a.domain_id, bar, a.pole_model, command))
             except GraphError as e:
                 print(f"collect_sysid: {s} l0={f}: {e}", file=sys.stderr)
                 return 1

@@ -38,12 +38,13 @@ import json
 import os
 import sys
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS
 from cartpole_sim.model import POLE_MODELS
 from cartpole_sim.sweep import BACKENDS, grid
 from cartpole_sim.sweep_report import missing_models, run_and_report
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def main(argv=None) -> int:

@@ -1,4 +1,7 @@
 """System identification on generated data with a known answer, and budgets."""
+import json
+import os
+
 import numpy as np
 import pytest
 
@@ -124,3 +127,22 @@ def test_model_round_trip(tmp_path):
     m2 = LinearModel.load(tmp_path / "m.json")
     np.testing.assert_array_equal(m.A, m2.A)
     assert m2.method == "fullstate" and m2.provenance["samples"] == m.provenance["samples"]
+
+
+def test_collection_records_parts_resumes_and_names_the_rod_cell(tmp_path, domain_id):
+    """Two parts of one episode on the rod through the graph; a rerun records nothing new."""
+    from tqdm import tqdm
+
+    from cartpole_control.sysid.collection import cell_dir, collect_cell, part_complete
+    from cartpole_control.sysid.trajectories import from_bags
+
+    out = str(tmp_path)
+    assert cell_dir(out, "true", 0.9, "uniform_rod").endswith("true_l0_0.90_rod")
+    assert not part_complete(str(tmp_path / "none"), 1)
+    with tqdm(disable=True) as bar:
+        first = collect_cell(out, "true", 0.9, 2, 1, 0, domain_id, bar, "uniform_rod", "cmd")
+        again = collect_cell(out, "true", 0.9, 2, 1, 0, domain_id, bar, "uniform_rod", "cmd")
+    assert first["new_steps"] > 0 and again["new_steps"] == 0
+    meta = json.load(open(os.path.join(first["dir"], "collection.json")))
+    assert meta["pole_model"] == "uniform_rod" and meta["parts"] == 2 and meta["command"] == "cmd"
+    assert len(from_bags([first["dir"]])) == 2
