@@ -27,38 +27,40 @@ POLE_RGBA = "0.9 0.5 0.1 1"
 _TINY_INERTIA = 1e-8
 
 
+def _link(name: str, mass_kg: float, com_z_m: float | None, inertia_kgm2: tuple[float, float, float],
+          visual_z_m: float, geometry: str, rgba: str) -> str:
+    """One <link>: its inertial block (centre of mass at com_z_m on the link's z axis; None: no
+    origin element) and its one visual."""
+    ixx, iyy, izz = inertia_kgm2
+    origin = "" if com_z_m is None else f'\n      <origin xyz="0 0 {com_z_m}"/>'
+    return f"""  <link name="{name}">
+    <inertial>{origin}
+      <mass value="{mass_kg}"/>
+      <inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 {visual_z_m}"/>
+      <geometry>{geometry}</geometry>
+      <material name="{name}"><color rgba="{rgba}"/></material>
+    </visual>
+  </link>
+"""
+
+
 def cartpole_urdf(params: CartpoleParams, fixation_m: float) -> str:
     """URDF text for the cartpole with the pole visible up to fixation_m metres."""
-    m, lc = params.pole_mass_kg, params.pole_com_m
     i_perp = max(params.pole_inertia_com_kgm2, _TINY_INERTIA)
     cx, cy, cz = CART_SIZE_M
     l0 = fixation_m
+    track = _link("track", 0, None, (0, 0, 0), 0.01, f'<box size="{2 * TRACK_HALF_LENGTH_M} 0.05 0.02"/>',
+                  TRACK_RGBA)
+    cart = _link("cart", params.cart_mass_kg, 0, (_TINY_INERTIA,) * 3, PIVOT_HEIGHT_M - cz / 2,
+                 f'<box size="{cx} {cy} {cz}"/>', CART_RGBA)
+    pole = _link("pole", params.pole_mass_kg, params.pole_com_m, (i_perp, i_perp, _TINY_INERTIA), l0 / 2,
+                 f'<cylinder radius="{POLE_RADIUS_M}" length="{l0}"/>', POLE_RGBA)
     return f"""<?xml version="1.0"?>
 <robot name="cartpole">
-  <link name="track">
-    <inertial>
-      <mass value="0"/>
-      <inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/>
-    </inertial>
-    <visual>
-      <origin xyz="0 0 0.01"/>
-      <geometry><box size="{2 * TRACK_HALF_LENGTH_M} 0.05 0.02"/></geometry>
-      <material name="track"><color rgba="{TRACK_RGBA}"/></material>
-    </visual>
-  </link>
-  <link name="cart">
-    <inertial>
-      <origin xyz="0 0 0"/>
-      <mass value="{params.cart_mass_kg}"/>
-      <inertia ixx="{_TINY_INERTIA}" iyy="{_TINY_INERTIA}" izz="{_TINY_INERTIA}" ixy="0" ixz="0" iyz="0"/>
-    </inertial>
-    <visual>
-      <origin xyz="0 0 {PIVOT_HEIGHT_M - cz / 2}"/>
-      <geometry><box size="{cx} {cy} {cz}"/></geometry>
-      <material name="cart"><color rgba="{CART_RGBA}"/></material>
-    </visual>
-  </link>
-  <joint name="cart_slider" type="prismatic">
+{track}{cart}  <joint name="cart_slider" type="prismatic">
     <parent link="track"/>
     <child link="cart"/>
     <origin xyz="0 0 0"/>
@@ -66,19 +68,7 @@ def cartpole_urdf(params: CartpoleParams, fixation_m: float) -> str:
     <limit lower="-100" upper="100" effort="1e9" velocity="1e9"/>
     <dynamics damping="0" friction="0"/>
   </joint>
-  <link name="pole">
-    <inertial>
-      <origin xyz="0 0 {lc}"/>
-      <mass value="{m}"/>
-      <inertia ixx="{i_perp}" iyy="{i_perp}" izz="{_TINY_INERTIA}" ixy="0" ixz="0" iyz="0"/>
-    </inertial>
-    <visual>
-      <origin xyz="0 0 {l0 / 2}"/>
-      <geometry><cylinder radius="{POLE_RADIUS_M}" length="{l0}"/></geometry>
-      <material name="pole"><color rgba="{POLE_RGBA}"/></material>
-    </visual>
-  </link>
-  <joint name="pole_hinge" type="continuous">
+{pole}  <joint name="pole_hinge" type="continuous">
     <parent link="cart"/>
     <child link="pole"/>
     <origin xyz="0 0 {PIVOT_HEIGHT_M}"/>
