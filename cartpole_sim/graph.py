@@ -32,7 +32,6 @@ CONTROLLERS = {
 }
 SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
 IMAGE_KINDS = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Every run's scratch files (the nodes' summaries and counters) live in WORK_ROOT/<pid>_<random>/,
 # removed when the run ends; a run whose launcher was SIGKILLed leaves its directory behind, and
 # the next run_graph removes every directory whose launcher pid no longer lives.

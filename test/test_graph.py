@@ -232,7 +232,7 @@ def test_shipped_controller_node_balances_in_the_graph(controller, sensor, fixat
     ("cartpole_control.hinf_node", "hinf_n4sid_true_l0_0.55.json", "scripts/synthesize.py"),
     ("cartpole_control.sac_node", "sac_true_l0_0.55.zip", "scripts/train_sac.py")])
 def test_controller_node_without_its_file_fails_at_start_with_the_command(node, missing, made_by, domain_id):
-    from cartpole_sim.graph import ROOT, graph_env
+    from cartpole_sim.graph import graph_env
 
     p = subprocess.run([sys.executable, "-m", node, "--ros-args", "-p", "fixation:=0.55"],
                        env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)

@@ -11,6 +11,8 @@ from cartpole_control.sac import DEFAULT_OBSERVATION, SacController, policy_path
 from cartpole_control.z_history import ForceHistory, ZHistory
 from cartpole_control.z_history_env import ZHistoryEnv
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
 
 def test_history_shifts_newest_last_and_clears():
     h = ZHistory(3)
@@ -98,13 +100,13 @@ def test_sac_node_refuses_a_policy_of_another_observation_at_start(tmp_path, dom
 
     from cartpole_control.sac_networks import make_sac
     from cartpole_control.z_history_env import WithState
-    from cartpole_sim.graph import ROOT, graph_env
+    from cartpole_sim.graph import graph_env
 
     zenv = ZHistoryEnv("true", 1.0)
     make_sac(WithState(zenv), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "z.zip")
     zenv.close()
     cmd = [sys.executable, "-m", "cartpole_control.sac_node", "--ros-args", "-p", f"policy_path:={tmp_path / 'z.zip'}"]
-    p = subprocess.run(cmd, env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
+    p = subprocess.run(cmd, env=graph_env(domain_id), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert f"trained on the observation 'z', not '{DEFAULT_OBSERVATION}'" in p.stderr, p.stderr
 
@@ -179,8 +181,6 @@ def test_policy_path_names_the_cell():
 def test_sac_report_tables_every_shipped_cell_with_the_paper(tmp_path):
     import subprocess
     import sys
-
-    from cartpole_sim.graph import ROOT
 
     p = subprocess.run([sys.executable, "scripts/sac_report.py", "--out", str(tmp_path), "--json"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
