@@ -74,23 +74,28 @@ def test_a_burst_of_garbage_on_every_topic_is_counted_and_changes_nothing(domain
 
 
 @pytest.mark.parametrize("node", ["perception", "controller"])
-def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node):
-    """SIGSTOP perception or the controller for 3 s mid-run, then SIGCONT: the lockstep sim
-    steps on with 0 N after each lockstep_timeout_s (counted), and the run ends with every
-    episode; the nodes' late answers to frames already stepped are counted as stale."""
+def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node, tmp_path):
+    """SIGSTOP perception or the controller for 3 s mid-run (once the first episode has ended,
+    however long the start-up took on a loaded machine), then SIGCONT: the lockstep sim steps on
+    with 0 N after each lockstep_timeout_s (counted), and the run ends with every episode; the
+    nodes' late answers to frames already stepped are counted as stale."""
+    from cartpole_sim.sweep import read_progress
+
+    progress = str(tmp_path / "progress.json")
     times = {}
 
     def stall(pids):
         now = time.monotonic()
-        times.setdefault("t0", now)
-        if "stopped" not in times and now - times["t0"] > 5.0:
+        if "stopped" not in times and read_progress(progress) > 0:
             os.kill(pids[node], signal.SIGSTOP)
             times["stopped"] = now
         elif "stopped" in times and "resumed" not in times and now - times["stopped"] > 3.0:
             os.kill(pids[node], signal.SIGCONT)
             times["resumed"] = now
 
-    r = run_graph(spec(domain_id), timeout_s=240, monitor=stall)
+    s = spec(domain_id)
+    s.sim_params = {"progress_path": progress}
+    r = run_graph(s, timeout_s=240, monitor=stall)
     assert "resumed" in times, "the run ended before the node was resumed"
     assert r["episodes"] == EPISODES and len(r["results"]) == EPISODES
     assert r["lockstep_timeouts"] >= 1
