@@ -151,3 +151,12 @@ def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_p
     done[cells[1].key] = {"provenance": {**current[cells[1].key], "inputs": {**inputs, "depth_l0_1.00.pt": "x"}}}
     assert cells_to_run(cells, done, current) == [(1, cells[1])]  # a retrained CNN reruns the cell
     assert cells_to_run(cells, {c.key: {} for c in cells}, current) == [(0, cells[0]), (1, cells[1])]
+
+
+def test_more_parallel_cells_than_safe_domain_ids_are_refused(tmp_path):
+    from cartpole_sim.sweep import DOMAIN_BASE, DOMAIN_SPAN
+
+    assert DOMAIN_BASE >= 0 and DOMAIN_BASE + DOMAIN_SPAN - 1 <= 101  # ROS 2's safe range on Linux
+    with pytest.raises(ValueError, match="ROS_DOMAIN_IDs"):
+        run_sweep(_cells(), str(tmp_path), workers=DOMAIN_SPAN + 1)
+    assert not (tmp_path / "cells.jsonl").exists()
