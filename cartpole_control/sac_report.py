@@ -103,7 +103,8 @@ def ablation_table(runs: list[dict]) -> list[str]:
 def report_lines(shipped: list[dict], ablation: list[dict]) -> list[str]:
     """sac.md: the title, the shipped table, then the runs' table (true-z shipped and ablations)."""
     intro = ["# SAC policies (scripts/sac_report.py)", "",
-             "Evaluation: 20 deterministic episodes in-process from seed 10,000 (never trained on).", ""]
+             "Evaluation: 20 deterministic episodes in-process from the validation stream seeded 10,000 "
+             "(never trained on; a run's later evaluations continue that stream).", ""]
     runs_intro = ["", "Ablations (same script, seed 0, batch 64; one change at a time against the row it names). "
                   f"blocks: mean training reward per {BLOCK:,}-step block, first 20,000 steps; observation: z = "
                   "the z history alone (Appendix F), z+uK = and the last K forces the policy sent:", ""]
