@@ -41,13 +41,14 @@ import sys
 
 from cartpole_control.sac import DEFAULT_FORCES, POLICY_DIR
 from cartpole_control.sac_training import DATA_DIR, TrainingConfig, TrainingError, train_cells
+from cartpole_sim.cells import SENSORS
 from cartpole_sim.model import POLE_MODELS
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--sensors", nargs="+", choices=("true", "depth", "rgb"), default=["true"])
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"])
     ap.add_argument("--steps", type=int, default=200_000, help="env-step budget per cell")
     ap.add_argument("--max-episodes", type=int, default=10_000, help="paper: 10,000")
     ap.add_argument("--learning-starts", type=int, default=1000)
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
     ap.add_argument("--forces", type=int, default=DEFAULT_FORCES,
                     help="K: the actor also reads the last K forces it sent (0: the z history alone, "
                          "Appendix F); a policy's .json names its observation ('z' or 'z+uK')")
-    ap.add_argument("--transfer-from", choices=("true", "depth", "rgb"),
+    ap.add_argument("--transfer-from", choices=SENSORS,
                     help="train nothing: ship that sensor's policy of the same l0 as this cell's, after "
                          "evaluating it with this cell's perception (the .json records both)")
     ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",

@@ -105,3 +105,15 @@ def test_the_sac_node_refuses_a_policy_made_for_the_other_plant(tmp_path, domain
                        env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     assert "uniform_rod" in p.stderr and "point_mass" in p.stderr, p.stderr
+
+
+def test_the_hinf_node_refuses_a_controller_made_for_the_other_plant(tmp_path, domain_id):
+    """A point-mass controller file given to a rod cell exits 2 at start, naming both plants."""
+    from cartpole_sim.graph import graph_env
+
+    _save_hinf(tmp_path / "hinf.json", "point_mass")
+    p = subprocess.run([sys.executable, "-m", "cartpole_control.hinf_node", "--ros-args",
+                        "-p", f"controller_path:={tmp_path / 'hinf.json'}", "-p", "pole_model:=uniform_rod"],
+                       env=graph_env(domain_id), capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert "uniform_rod" in p.stderr and "point_mass" in p.stderr, p.stderr
