@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from cartpole_sim.camera import CameraConfig
+from cartpole_sim.cells import cell_name
 
 from .cnn import MODALITIES, CnnSpec, FixationCNN, preprocess
 
@@ -20,7 +21,9 @@ MODEL_DIR = os.path.join(os.path.dirname(__file__), "models")
 
 
 def model_path(sensor: str, fixation_m: float) -> str:
-    return os.path.join(MODEL_DIR, f"{sensor}_l0_{fixation_m:.2f}.pt")
+    """The shipped CNN of (sensor, l0): models/<sensor>_l0_<l0>.pt, one for both plants
+    (cells.cell_name of the point mass: the camera sees the same geometry on either)."""
+    return os.path.join(MODEL_DIR, cell_name(sensor, fixation_m) + ".pt")
 
 
 def train_command(sensor: str, fixation_m: float) -> str:

@@ -26,7 +26,7 @@ import numpy as np
 from cartpole_control.design import METHODS, identify
 from cartpole_control.limits import poles_and_zeros
 from cartpole_control.sysid.trajectories import from_bags, total_samples
-from cartpole_sim.cells import PLANT_SUFFIX, parse_cell_name
+from cartpole_sim.cells import cell_name, parse_cell_name
 from cartpole_sim.model import POLE_MODELS, CartpoleParams
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
     poles, zeros = poles_and_zeros(a.fixation, CartpoleParams(pole_model=pole))
     print(f"analytic ZOH ({pole}): poles {fmt(poles)} | zeros {fmt(zeros)}", file=sys.stderr)
     os.makedirs(a.out, exist_ok=True)
-    tag += f"_l0_{a.fixation:.2f}{PLANT_SUFFIX[pole]}"
+    tag = cell_name(tag, a.fixation, pole)
     out = []
     for samples in a.samples:
         if samples > have:
