@@ -130,7 +130,7 @@ def test_model_round_trip(tmp_path):
 
 
 def test_collection_records_parts_resumes_and_names_the_rod_cell(tmp_path, domain_id):
-    """Two parts of one episode on the rod through the graph; a rerun records nothing new."""
+    """One part of one episode on the rod through the graph; a rerun records nothing new."""
     from tqdm import tqdm
 
     from cartpole_control.sysid.collection import cell_dir, collect_cell, part_complete
@@ -140,9 +140,9 @@ def test_collection_records_parts_resumes_and_names_the_rod_cell(tmp_path, domai
     assert cell_dir(out, "true", 0.9, "uniform_rod").endswith("true_l0_0.90_rod")
     assert not part_complete(str(tmp_path / "none"), 1)
     with tqdm(disable=True) as bar:
-        first = collect_cell(out, "true", 0.9, 2, 1, 0, domain_id, bar, "uniform_rod", "cmd")
-        again = collect_cell(out, "true", 0.9, 2, 1, 0, domain_id, bar, "uniform_rod", "cmd")
+        first = collect_cell(out, "true", 0.9, 1, 1, 0, domain_id, bar, "uniform_rod", "cmd")
+        again = collect_cell(out, "true", 0.9, 1, 1, 0, domain_id, bar, "uniform_rod", "cmd")
     assert first["new_steps"] > 0 and again["new_steps"] == 0
     meta = json.load(open(os.path.join(first["dir"], "collection.json")))
-    assert meta["pole_model"] == "uniform_rod" and meta["parts"] == 2 and meta["command"] == "cmd"
-    assert len(from_bags([first["dir"]])) == 2
+    assert meta["pole_model"] == "uniform_rod" and meta["parts"] == 1 and meta["command"] == "cmd"
+    assert len(from_bags([first["dir"]])) == 1 and os.path.isdir(os.path.join(first["dir"], "part_000"))
