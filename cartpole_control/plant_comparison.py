@@ -119,9 +119,8 @@ def markdown(rows: list[dict], checks: list[dict], sources: dict, perception: li
         p = r.get("paper")
         paper = f"{p['mean_reward']:.1f} ({p['success_rate']:.2f})" if p else "-"
         rod, pm = r["uniform_rod"], r["point_mass"]
-        norms = (f"{rod['hinf_T']:.2f} / {pm['hinf_T']:.2f}" if "hinf_T" in rod and "hinf_T" in pm else
-                 (f"{rod.get('hinf_T', float('nan')):.2f} / {pm.get('hinf_T', float('nan')):.2f}"
-                  if r["controller"] == "hinf" else ""))
+        norms = (f"{rod.get('hinf_T', float('nan')):.2f} / {pm.get('hinf_T', float('nan')):.2f}"
+                 if r["controller"] == "hinf" else "")  # nan: that plant's sweep lacks the cell
         lines.append(f"| {r['sensor']} | {r['controller']} | {r['fixation']:.1f} | {paper} | {_fmt(rod)} | "
                      f"{_fmt(pm)} | {rod['bound_zoh']:.3f} / {pm['bound_zoh']:.3f} | {norms} |")
     lines += ["", "The rod's forward-Euler bound (the paper's discretization) is "
