@@ -71,6 +71,12 @@ def recorded_pole_model(record: dict) -> str:
     return record.get("pole_model", DEFAULT_POLE_MODEL)
 
 
+def add_cell_arguments(parser, fixations=(1.0,), sensors=("true",)) -> None:
+    """The scripts' --fixations l0 [m] and --sensors options (an argparse parser)."""
+    parser.add_argument("--fixations", type=float, nargs="+", default=list(fixations), help="l0 [m]")
+    parser.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(sensors))
+
+
 def check_same_plant(record: dict, pole_model: str, path: str) -> None:
     """Raise ValueError if the metadata of the file at `path` was made for another plant."""
     made_for = recorded_pole_model(record)

@@ -24,7 +24,7 @@ import sys
 from tqdm import tqdm
 
 from cartpole_control.sysid.collection import collect_cell
-from cartpole_sim.cells import SENSORS
+from cartpole_sim.cells import add_cell_arguments
 from cartpole_sim.graph import GraphError
 from cartpole_sim.model import POLE_MODELS
 
@@ -33,8 +33,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"])
+    add_cell_arguments(ap)
     ap.add_argument("--episodes", type=int, default=3000, help="runs per cell (paper: 3,000)")
     ap.add_argument("--part-episodes", type=int, default=250, help="episodes per recorded part")
     ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",

@@ -38,14 +38,13 @@ from cartpole_control.design import METHODS
 from cartpole_control.hinf import CONTROLLER_DIR
 from cartpole_control.shipping import SynthesisPlan, synthesize_cells
 from cartpole_control.weight_selection import EPSILON_GRID, NOISE_WEIGHT_GRID
-from cartpole_sim.cells import SENSORS
+from cartpole_sim.cells import SENSORS, add_cell_arguments
 from cartpole_sim.model import POLE_MODELS
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"])
+    add_cell_arguments(ap)
     ap.add_argument("--methods", nargs="+", choices=METHODS, default=["arxhk"])
     ap.add_argument("--samples", type=int, default=20000, help="identification budget (paper: up to 20,000)")
     ap.add_argument("--datasets", type=int, default=7, help="random datasets; the median one ships")

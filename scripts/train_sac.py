@@ -41,14 +41,13 @@ import sys
 
 from cartpole_control.sac import DEFAULT_FORCES, POLICY_DIR
 from cartpole_control.sac_training import DATA_DIR, TrainingConfig, TrainingError, train_cells
-from cartpole_sim.cells import SENSORS
+from cartpole_sim.cells import SENSORS, add_cell_arguments
 from cartpole_sim.model import POLE_MODELS
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"])
+    add_cell_arguments(ap)
     ap.add_argument("--steps", type=int, default=200_000, help="env-step budget per cell")
     ap.add_argument("--max-episodes", type=int, default=10_000, help="paper: 10,000")
     ap.add_argument("--learning-starts", type=int, default=1000)
