@@ -46,25 +46,28 @@ class AsymmetricSacPolicy(MultiInputPolicy):
         return ContinuousCritic(**kwargs).to(self.device)
 
 
-def policy_kwargs(scales: list[float]) -> dict:
+def policy_kwargs(scales: list[float], window: int = 0) -> dict:
     """The networks of every shipped policy (the module docstring); `scales` from
     z_features.feature_scales on the cell's histories: ORDER + 1 of them for the difference
-    basis, or one (order 0: the raw history, divided by its spread) for the ablation."""
+    basis, or one (order 0: the raw history, divided by its spread) for the ablation; `window`
+    the basis's smoothing window (z_features.difference_basis; 0: stride-1 differences)."""
     return {"net_arch": list(NET_ARCH), "features_extractor_class": DifferenceFeatures,
-            "features_extractor_kwargs": {"scales": [float(s) for s in scales], "order": len(scales) - 1}}
+            "features_extractor_kwargs": {"scales": [float(s) for s in scales], "order": len(scales) - 1,
+                                          "window": int(window)}}
 
 
 
 def make_sac(env: gym.Env, sensor: str, scales: list[float], seed: int, batch_size: int = 64,
-             buffer_size: int = 1_000_000, learning_starts: int = 1000, critic: str = "state"):
+             buffer_size: int = 1_000_000, learning_starts: int = 1000, critic: str = "state", window: int = 0):
     """A new stable-baselines3 SAC with the shipped networks and Appendix F's settings on the
     training env (z_history_env.WithState). critic="z": the ablation with Appendix F's critics,
-    which read the z history through the actor's input layer instead of the state."""
+    which read the z history through the actor's input layer instead of the state. window: the
+    actor's input basis (policy_kwargs)."""
     from stable_baselines3 import SAC
 
     if critic not in ("state", "z"):
         raise ValueError(f"critic must be 'state' or 'z', got {critic!r}")
     policy = AsymmetricSacPolicy if critic == "state" else MultiInputPolicy
     return SAC(policy, env, buffer_size=buffer_size, batch_size=batch_size, ent_coef=ALPHA[sensor],
-               learning_starts=learning_starts, policy_kwargs=policy_kwargs(scales), seed=seed, device="cpu",
+               learning_starts=learning_starts, policy_kwargs=policy_kwargs(scales, window), seed=seed, device="cpu",
                **APPENDIX_F)

@@ -47,6 +47,7 @@ from .rollout import evaluate
 from .sac import DEFAULT_FORCES, POLICY_DIR, SacController, observation_name
 from .sac_networks import ALPHA, APPENDIX_F, NET_ARCH, make_sac
 from .z_features import ORDER, feature_scales
+from .z_history import HISTORY
 from .z_history_env import WithState, ZHistoryEnv, random_force_histories
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -80,6 +81,7 @@ class TrainingConfig:
     critic: str = "state"  # what the critics read: "state" (shipped) or "z" (Appendix F)
     actor_input: str = "differences"  # "differences" (shipped) or "raw" (the history / its spread)
     forces: int = DEFAULT_FORCES  # K: the actor also reads the last K forces it sent
+    feature_window: int = 0  # W: the actor's basis smooths over the newest W estimates (0: stride-1)
     pole_model: str = DEFAULT_POLE_MODEL
     out_dir: str = POLICY_DIR  # where the policy, its metadata, log and curve go
     data_dir: str = DATA_DIR  # where each run's checkpoints and episode log go
@@ -94,6 +96,11 @@ class TrainingConfig:
         if self.actor_input not in ("differences", "raw"):
             raise ValueError(f"actor_input must be 'differences' or 'raw', got {self.actor_input!r}")
         check_pole_model(self.pole_model)
+        if self.feature_window and not ORDER < self.feature_window <= HISTORY // 2:
+            raise ValueError(f"--feature-window must be 0 or in [{ORDER + 1}, {HISTORY // 2}] (the basis is "
+                             f"numerically singular beyond), got {self.feature_window}")
+        if self.feature_window and self.actor_input != "differences":
+            raise ValueError("--feature-window needs --actor-input differences")
 
     @classmethod
     def from_namespace(cls, namespace) -> "TrainingConfig":
@@ -119,8 +126,10 @@ class TrainingConfig:
 
 
 def run_dir(sensor: str, fixation_m: float, config: TrainingConfig) -> str:
-    """The run's data directory: data_dir/<sensor>_l0_<l0:.2f>_seed<seed><variant>."""
-    return os.path.join(config.data_dir, f"{cell_name(sensor, fixation_m)}_seed{config.seed}{config.variant()}")
+    """The run's data directory: data_dir/<sensor>_l0_<l0:.2f>_seed<seed><variant>[_w<W>]
+    (a run with a smoothing window never resumes one without, or with another)."""
+    window = f"_w{config.feature_window}" if config.feature_window else ""
+    return os.path.join(config.data_dir, f"{cell_name(sensor, fixation_m)}_seed{config.seed}{config.variant()}{window}")
 
 
 def policy_stem(sensor: str, fixation_m: float, config: TrainingConfig) -> str:
@@ -299,10 +308,10 @@ def load_or_create_model(sensor: str, z_env: ZHistoryEnv, env: WithState, cell_d
             os.remove(os.path.join(cell_dir, old))
     order = ORDER if config.actor_input == "differences" else 0
     histories = random_force_histories(z_env, config.scale_steps, config.seed + SCALE_SEED_OFFSET)
-    scales = feature_scales(histories, order)
+    scales = feature_scales(histories, order, config.feature_window)
     env.reset(seed=config.seed)
     return make_sac(env, sensor, scales, config.seed, config.batch_size, min(config.steps, BUFFER_CAP),
-                    config.learning_starts, config.critic)
+                    config.learning_starts, config.critic, config.feature_window)
 
 
 def policy_metadata(sensor: str, fixation_m: float, config: TrainingConfig, command: str, *, env_steps: int,
@@ -311,8 +320,9 @@ def policy_metadata(sensor: str, fixation_m: float, config: TrainingConfig, comm
     """The .json beside a trained policy: the cell, command, seed, observation, budgets, what
     was used (env_steps, episodes, wall_s [s]), early stopping, the evaluation, the
     hyperparameters and networks (feature_scales_m [m]), the machine and the run's log."""
-    forces = config.forces
-    actor = (f"z history -> z_features.DifferenceFeatures (orders 0-{len(scales) - 1})"
+    forces, window = config.forces, config.feature_window
+    basis = f"orders 0-{len(scales) - 1}" + (f", least-squares over the newest {window}" if window else "")
+    actor = (f"z history -> z_features.DifferenceFeatures ({basis})"
              + (f", beside the last {forces} forces / limit" if forces else "") + " -> 256-256 ReLU")
     critics = ("sim state (h, h', theta, theta') -> 256-256 ReLU (training only)" if config.critic == "state"
                else "the actor's input layer on the z history -> 256-256 ReLU")
@@ -328,7 +338,7 @@ def policy_metadata(sensor: str, fixation_m: float, config: TrainingConfig, comm
                                 "lr": APPENDIX_F["learning_rate"], "net_arch": list(NET_ARCH),
                                 "batch_size": config.batch_size, "history": history, "forces": forces},
             "networks": {"actor": actor, "critics": critics, "feature_scales_m": list(scales),
-                         "scale_steps": config.scale_steps},
+                         "feature_window": window, "scale_steps": config.scale_steps},
             "machine": f"{platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}",
             "training_log": os.path.relpath(training_log, ROOT)}
 

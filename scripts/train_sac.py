@@ -70,6 +70,10 @@ def main(argv=None) -> int:
     ap.add_argument("--forces", type=int, default=DEFAULT_FORCES,
                     help="K: the actor also reads the last K forces it sent (0: the z history alone, "
                          "Appendix F); a policy's .json names its observation ('z' or 'z+uK')")
+    ap.add_argument("--feature-window", type=int, default=0,
+                    help="W: the actor's newest-sample features are the derivatives of a cubic least-squares "
+                         "fit to the newest W estimates (z_features.py; for noisy perception: 32 for the RGB "
+                         "cells, README); 0 (default): stride-1 backward differences")
     ap.add_argument("--transfer-from", choices=SENSORS,
                     help="train nothing: ship that sensor's policy of the same l0 as this cell's, after "
                          "evaluating it with this cell's perception (the .json records both)")

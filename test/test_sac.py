@@ -194,3 +194,22 @@ def test_sac_report_tables_every_shipped_cell_with_the_paper(tmp_path):
     assert true1["paper"] == [500.0, 1.0] and len(true1["blocks"]) == 4
     assert (tmp_path / "curves.png").stat().st_size > 10_000
     assert "| true | 1.0 |" in (tmp_path / "sac.md").read_text()
+
+
+def test_a_policy_with_a_smoothing_window_reloads_with_its_basis(tmp_path):
+    """The window is saved in the policy's zip (features_extractor_kwargs): the controller node
+    loads the actor with the basis it was trained on; a policy without one keeps stride 1."""
+    from cartpole_control.sac_networks import make_sac
+    from cartpole_control.z_features import difference_basis
+    from cartpole_control.z_history_env import WithState
+
+    env = ZHistoryEnv("true", 1.0, forces=10)
+    scales = [0.1, 0.01, 0.001, 0.0001]
+    for window in (0, 32):
+        make_sac(WithState(env), "true", scales, seed=0, buffer_size=10, window=window).save(tmp_path / f"w{window}.zip")
+        actor = SacController.load(str(tmp_path / f"w{window}.zip")).model.policy.actor
+        per_row = np.full(200, 0.1)
+        per_row[[199, 198, 197, 196]] = scales
+        expected = (difference_basis(200, 3, window) / per_row[:, None]).T
+        assert np.allclose(actor.features_extractor.matrix.numpy(), expected, rtol=1e-5, atol=1e-3)
+    env.close()

@@ -43,6 +43,9 @@ def test_names_are_the_cells_names_with_the_ablation_before_the_plant(tmp_path):
     assert policy_stem("true", 0.9, ablation) == str(tmp_path / "p" / "sac_true_l0_0.90_critic-z_raw_u0_rod")
     assert run_dir("true", 0.9, ablation) == str(tmp_path / "d" / "true_l0_0.90_seed3_critic-z_raw_u0_rod")
     assert run_dir("rgb", 1.0, TrainingConfig()).endswith(os.path.join("data", "sac", "rgb_l0_1.00_seed0"))
+    windowed = TrainingConfig(feature_window=32)  # its own run, the shipped policy's name
+    assert run_dir("rgb", 1.0, windowed).endswith(os.path.join("data", "sac", "rgb_l0_1.00_seed0_w32"))
+    assert policy_stem("rgb", 1.0, windowed) == policy_stem("rgb", 1.0, shipped)
 
 
 def test_config_refuses_what_the_script_refuses():
@@ -55,6 +58,11 @@ def test_config_refuses_what_the_script_refuses():
         TrainingConfig(pole_model="rod")
     with pytest.raises(ValueError, match="critic"):
         TrainingConfig(critic="both")
+    for bad in (2, 3, 101, -1):
+        with pytest.raises(ValueError, match="--feature-window"):
+            TrainingConfig(feature_window=bad)
+    with pytest.raises(ValueError, match="--actor-input differences"):
+        TrainingConfig(feature_window=32, actor_input="raw")
     ns = types.SimpleNamespace(**{**TrainingConfig().__dict__, "steps": 7, "fixations": [1.0], "transfer_from": None})
     assert TrainingConfig.from_namespace(ns) == TrainingConfig(steps=7)
 
