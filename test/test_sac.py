@@ -213,3 +213,22 @@ def test_a_policy_with_a_smoothing_window_reloads_with_its_basis(tmp_path):
         expected = (difference_basis(200, 3, window) / per_row[:, None]).T
         assert np.allclose(actor.features_extractor.matrix.numpy(), expected, rtol=1e-5, atol=1e-3)
     env.close()
+
+
+def test_validate_sac_scores_each_policy_on_the_validation_stream_and_refuses_a_missing_one():
+    """scripts/validate_sac.py: one JSON line per policy, on the same validation episodes
+    train_sac.py scores on (the shipped true-z l0 = 1.0 policy balances them); a missing file
+    is a usage error (exit 2) naming it."""
+    import json
+    import subprocess
+    import sys
+
+    policy = os.path.join("cartpole_control", "policies", "sac_true_l0_1.00.zip")
+    cmd = [sys.executable, "scripts/validate_sac.py", "--sensor", "true", "--fixation", "1.0", "--episodes", "2"]
+    p = subprocess.run(cmd + [policy, policy], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    rows = [json.loads(line) for line in p.stdout.splitlines() if line.startswith("{")]
+    assert len(rows) == 2 and rows[0] == rows[1]
+    assert rows[0]["episodes"] == 2 and rows[0]["mean_reward"] == 500.0
+    p = subprocess.run(cmd + ["no_such_policy.zip"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "no_such_policy.zip" in p.stderr
