@@ -38,6 +38,7 @@ def _cells():
     return grid([1.0], ["true"], ["hinf"], [0, 1], 3)
 
 
+@pytest.mark.slow  # about 1-2 minutes: run with -m slow
 def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_path):
     """Two graphs with identical topics run at once (each on its own ROS_DOMAIN_ID): each bag
     holds exactly its own episodes and no force from the other graph reached a sim (stale
@@ -100,6 +101,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
     assert any(t["trend"] == "worse with lower l0" for t in report["trends"])
 
 
+@pytest.mark.slow  # about 1-2 minutes: run with -m slow
 def test_graph_and_in_process_env_agree_within_sampling_error(tmp_path):
     """The cross-check: H-infinity on true z and on depth images and the shipped SAC policy on
     true z, at l0 = 1.0, through the graph (the SAC node as a real process) and through the
