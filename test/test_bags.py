@@ -205,6 +205,12 @@ def test_bag_info_json(tmp_path, domain_id):
     assert out["episodes"] == 2 and out["duration_s"] > 0
     assert out["topics"][proto.JOINT_STATES_TOPIC]["type"] == "sensor_msgs/msg/JointState"
     assert out["topics"][proto.JOINT_STATES_TOPIC]["count"] > 0
+    # The recorder's progress events stop with the sim's frames: once a report triggered the
+    # next (it counted itself), 50 a second until the 10 s drain limit closed the bag.
+    last = {}
+    for raw in BagReader(str(bag)).raw_messages():
+        last[raw.topic] = raw.log_time_ns
+    assert last[proto.EPISODE_ACK_TOPIC] - last[proto.JOINT_STATES_TOPIC] < 1e9, last
     missing = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "bag_info.py"), str(tmp_path / "nope")],
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "does not exist" in missing.stderr

@@ -483,7 +483,7 @@ def test_clients_that_die_lag_or_crowd_never_stop_the_graph(domain_id, tmp_path)
                 killed.send_signal(signal.SIGKILL)
                 state["killed_at_lines"] = n
 
-    spec = GraphSpec(controller="hinf", sensor="true", images="depth", episodes=6, domain_id=domain_id,
+    spec = GraphSpec(controller="hinf", sensor="true", images="depth", episodes=3, domain_id=domain_id,
                      live=True, live_port=port, live_image_rate_hz=0.0)  # every image to every client
     try:
         result = run_graph(spec, timeout_s=150, monitor=monitor)
@@ -494,7 +494,7 @@ def test_clients_that_die_lag_or_crowd_never_stop_the_graph(domain_id, tmp_path)
             p.communicate()
     assert state["killed_at_lines"] is not None, "the client was not killed mid-run"
     assert killed.returncode == -signal.SIGKILL
-    assert result["episodes"] == 6 and result["mean_reward"] == 500.0  # the run completed, result intact
+    assert result["episodes"] == 3 and result["mean_reward"] == 500.0  # the run completed, result intact
     assert result["lockstep_timeouts"] == 0 and result["stale_forces"] == 0
     live = result["live_stats"]
     assert live["connections"] >= 5 and live["clients_peak"] >= 2

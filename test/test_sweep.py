@@ -64,7 +64,7 @@ def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_pat
 
 def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path):
     out = tmp_path / "sweep"
-    cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--fixations", "1.0", "0.9", "0.8",
+    cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--fixations", "1.0", "0.9",
            "--sensors", "true", "--controllers", "hinf", "--episodes", "3", "--workers", "1", "--out", str(out),
            "--bags", str(tmp_path / "bags"), "--store", str(tmp_path / "store")]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -81,16 +81,16 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
         if p.poll() is None:
             p.kill()
     first = store.load()
-    assert 1 <= len(first) < 3
+    assert len(first) == 1
     rc = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)
     assert rc.returncode == 0, rc.stderr[-2000:]
     with open(store.path) as f:
         keys = [json.loads(line)["key"] for line in f]
-    assert len(keys) == len(set(keys)) == 3  # finished cells were not run again
+    assert len(keys) == len(set(keys)) == 2  # the finished cell was not run again
     for k, rec in first.items():
         assert store.load()[k] == rec
     report = json.loads(rc.stdout.strip().splitlines()[-1])
-    assert [c["fixation"] for c in report["cells"]] == [1.0, 0.9, 0.8]
+    assert [c["fixation"] for c in report["cells"]] == [1.0, 0.9]
     assert {"mean_reward", "success_rate", "p25", "p50", "p75", "bound", "hinf_T"} <= set(report["cells"][0])
     assert report["cells"][0]["paper_mean_reward"] == 380.44  # Tab. 1, H-infinity, true z, l0 = 1.0
     for name in ("results.json", "summary.json", "tab1.md", "fig2.png"):

@@ -118,8 +118,12 @@ class RecorderNode(Node):
             self.report_progress()
 
     def report_progress(self) -> None:
-        """Tell the sim how many messages of each topic are in the bag (its flow control)."""
-        total = sum(self.writer.counts.values())
+        """Tell the sim how many messages of each topic are in the bag (its flow control).
+
+        Only a change in the other topics' counts is news: the progress event itself lands in
+        the bag on /cartpole/episode_ack, and counting it would make every report trigger the
+        next (a 50 Hz stream of them that kept the final drain from ever going quiet)."""
+        total = sum(n for t, n in self.writer.counts.items() if t != proto.EPISODE_ACK_TOPIC)
         if total == self.reported_total:
             return
         self.reported_total = total
