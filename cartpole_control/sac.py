@@ -9,7 +9,9 @@ histories. Only the actor runs: the critics of a shipped policy read the sim's s
 (sac_networks.py), which a deployed controller never has.
 
 What a policy reads is named by ``observation_name``: "z" (the z history alone, Appendix F)
-or "z+uK" (and the last K forces).
+or "z+uK" (and the last K forces). ``shipped_observation(sensor)`` is what a sensor's shipped
+policies read: the last 10 forces on true z and depth, the last 50 on RGB, whose CNN error the
+actor can only average out over a window whose forces it knows (README, SAC).
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ from cartpole_sim.cells import DEFAULT_POLE_MODEL, check_same_plant, sac_file
 from .z_history import HISTORY, ForceHistory, ZHistory
 
 POLICY_DIR = os.path.join(os.path.dirname(__file__), "policies")
-DEFAULT_FORCES = 10  # K: the shipped policies read the last 10 forces beside the z history (README, SAC)
+DEFAULT_FORCES = 10  # K of train_sac.py's default: the last 10 forces beside the z history (README, SAC)
+SHIPPED_FORCES = {"true": 10, "depth": 10, "rgb": 50}  # K of each sensor's shipped policies (README, SAC)
 
 
 def policy_path(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
@@ -57,6 +60,13 @@ def observation_name(forces: int) -> str:
 
 
 DEFAULT_OBSERVATION = observation_name(DEFAULT_FORCES)
+
+
+def shipped_observation(sensor: str) -> str:
+    """What the shipped policies of `sensor` (true | depth | rgb) read: "z+u10" or "z+u50"."""
+    if sensor not in SHIPPED_FORCES:
+        raise ValueError(f"sensor must be one of {sorted(SHIPPED_FORCES)}, got {sensor!r}")
+    return observation_name(SHIPPED_FORCES[sensor])
 
 
 class SacController:

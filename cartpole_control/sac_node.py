@@ -2,9 +2,10 @@
 
 Parameters: ``policy_path`` (an SB3 .zip from scripts/train_sac.py), or ``sensor`` and
 ``fixation`` to pick the shipped one (cartpole_control/policies/sac_<sensor>_l0_<l0>.zip);
-``force_limit`` [N]; ``observation``: what the policy must read, "z+u10" (the shipped
-policies: the z history and the last 10 forces the node sent) or "z" (the z history alone,
-Appendix F; ablation policies), and a policy trained on another observation is refused; ``pole_model``
+``force_limit`` [N]; ``observation``: what the policy must read, "z+uK" (the z history and the
+last K forces the node sent) or "z" (the z history alone, Appendix F; ablation policies); by
+default (empty) the shipped observation of ``sensor`` (z+u10 on true z and depth, z+u50 on RGB:
+sac.shipped_observation), and a policy trained on another observation is refused; ``pole_model``
 (point_mass | uniform_rod: the plant the cell simulates; a rod cell's policy ends in ``_rod``,
 and a policy whose metadata names the other plant is refused). The
 histories are cleared at every episode start; actions are the policy's mean (deterministic
@@ -18,7 +19,7 @@ from cartpole_sim.cells import DEFAULT_POLE_MODEL, check_pole_model
 from cartpole_sim.model import check_fixation
 
 from .controller_node import run
-from .sac import DEFAULT_OBSERVATION, SacController, policy_path
+from .sac import SacController, policy_path, shipped_observation
 
 
 def make(node) -> SacController:
@@ -26,14 +27,15 @@ def make(node) -> SacController:
     node.declare_parameter("sensor", "true")
     node.declare_parameter("fixation", 1.0)
     node.declare_parameter("force_limit", 10.0)
-    node.declare_parameter("observation", DEFAULT_OBSERVATION)
+    node.declare_parameter("observation", "")
     node.declare_parameter("pole_model", DEFAULT_POLE_MODEL)
     g = lambda name: node.get_parameter(name).value  # noqa: E731
     sensor = "true" if g("sensor") is True else str(g("sensor"))
     pole = check_pole_model(g("pole_model"))
+    observation = str(g("observation")) or shipped_observation(sensor)
     torch.set_num_threads(1)
     return SacController.load(g("policy_path") or policy_path(sensor, check_fixation(g("fixation")), pole),
-                              g("force_limit"), observation=str(g("observation")), pole_model=pole)
+                              g("force_limit"), observation=observation, pole_model=pole)
 
 
 def main(args=None) -> int:

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from cartpole_control.rollout import env_episodes
-from cartpole_control.sac import DEFAULT_OBSERVATION, SacController, policy_path
+from cartpole_control.sac import DEFAULT_OBSERVATION, SacController, policy_path, shipped_observation
 from cartpole_control.z_history import ForceHistory, ZHistory
 from cartpole_control.z_history_env import ZHistoryEnv
 
@@ -93,8 +93,8 @@ def test_controller_keeps_the_forces_it_sent_and_refuses_another_observation(tmp
 
 
 def test_sac_node_refuses_a_policy_of_another_observation_at_start(tmp_path, domain_id):
-    """The node (as a real process) requires the shipped observation by default: a policy on
-    the z history alone exits 2 with the message; with observation:=z it is accepted."""
+    """The node (as a real process) requires its sensor's shipped observation by default (z+u10
+    on true z, z+u50 on RGB): a policy on the z history alone exits 2 with the message."""
     import subprocess
     import sys
 
@@ -109,6 +109,25 @@ def test_sac_node_refuses_a_policy_of_another_observation_at_start(tmp_path, dom
     p = subprocess.run(cmd, env=graph_env(domain_id), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert f"trained on the observation 'z', not '{DEFAULT_OBSERVATION}'" in p.stderr, p.stderr
+    p = subprocess.run(cmd + ["-p", "sensor:=rgb"], env=graph_env(domain_id), capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert "trained on the observation 'z', not 'z+u50'" in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("sensor", ["true", "depth", "rgb"])
+def test_every_shipped_policy_reads_its_sensors_shipped_observation(sensor):
+    """What the graph's SAC node requires by default is what the shipped files read: the last 10
+    forces on true z and depth, the last 50 on RGB (and the rod's policies, where there are)."""
+    from cartpole_sim.cells import POLE_MODELS
+
+    assert shipped_observation(sensor) == {"true": "z+u10", "depth": "z+u10", "rgb": "z+u50"}[sensor]
+    paths = [policy_path(sensor, l0, pole) for l0 in (1.0, 0.9, 0.8, 0.7) for pole in POLE_MODELS]
+    shipped = [p for p in paths if os.path.exists(p)]
+    assert len(shipped) >= 4, shipped
+    for path in shipped:
+        assert SacController.load(path).observation == shipped_observation(sensor), path
+    with pytest.raises(ValueError, match="sensor must be one of"):
+        shipped_observation("lidar")
 
 
 class RandomForces:
