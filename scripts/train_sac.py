@@ -32,6 +32,9 @@ Long runs belong in the background:
 Examples:
   python scripts/train_sac.py --fixations 1.0 --sensors true --steps 100000
   python scripts/train_sac.py --fixations 1.0 0.9 --sensors true depth --steps 300000 --seed 1
+  # the shipped RGB recipe (README, SAC: The force history on RGB)
+  python scripts/train_sac.py --fixations 1.0 --sensors rgb --steps 30000 --batch-size 64 \
+      --checkpoint-every 5000 --feature-window 32 --forces 50 --seed 0
 """
 from __future__ import annotations
 
@@ -69,7 +72,8 @@ def main(argv=None) -> int:
                          "divided by its spread (ablation)")
     ap.add_argument("--forces", type=int, default=DEFAULT_FORCES,
                     help="K: the actor also reads the last K forces it sent (0: the z history alone, "
-                         "Appendix F); a policy's .json names its observation ('z' or 'z+uK')")
+                         "Appendix F; 10, the default: the shipped true-z and depth policies; 50: the "
+                         "shipped RGB ones, README); a policy's .json names its observation ('z' or 'z+uK')")
     ap.add_argument("--feature-window", type=int, default=0,
                     help="W: the actor's newest-sample features are the derivatives of a cubic least-squares "
                          "fit to the newest W estimates (z_features.py; for noisy perception: 32 for the RGB "

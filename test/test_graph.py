@@ -155,7 +155,10 @@ def start_long_run(domain_id):
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
         kids = children_of(p.pid)
-        if len(kids) == 2:
+        # both nodes exec'd (their command lines are the nodes', not the launcher's copy): a child
+        # is only covered by PR_SET_PDEATHSIG once its pre-exec setup has run, and a launcher
+        # killed between a fork and that setup leaves the child orphaned (a full test run once hit it)
+        if len(kids) == 2 and all("--ros-args" in cmdline(k) for k in kids):
             return p, kids
         time.sleep(0.2)
     p.kill()
@@ -251,7 +254,7 @@ def test_a_sigkilled_launcher_leaves_scratch_files_the_next_run_removes(domain_i
     deadline = time.monotonic() + 30
     while any(alive(k) for k in kids) and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert not any(alive(k) for k in kids)
+    assert not any(alive(k) for k in kids), [(k, cmdline(k)) for k in kids if alive(k)]
     assert os.path.isdir(os.path.join(graph.WORK_ROOT, mine[0]))  # left behind by the kill
     run_graph(GraphSpec(controller="lqr", episodes=1, domain_id=domain_id), timeout_s=120)
     assert not os.path.exists(os.path.join(graph.WORK_ROOT, mine[0]))
