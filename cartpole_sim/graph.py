@@ -209,9 +209,13 @@ def graph_env(domain_id: int) -> dict:
 
 
 def _child_setup(rt_priority: int):
+    launcher = os.getpid()
+
     def setup() -> None:  # runs in the child between fork and exec
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != launcher:  # the launcher died before prctl: no signal will come
+            os._exit(1)
         if rt_priority > 0:
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))

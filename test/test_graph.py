@@ -258,3 +258,24 @@ def test_a_sigkilled_launcher_leaves_scratch_files_the_next_run_removes(domain_i
     assert os.path.isdir(os.path.join(graph.WORK_ROOT, mine[0]))  # left behind by the kill
     run_graph(GraphSpec(controller="lqr", episodes=1, domain_id=domain_id), timeout_s=120)
     assert not os.path.exists(os.path.join(graph.WORK_ROOT, mine[0]))
+
+
+def test_a_node_started_after_its_launcher_died_exits_before_exec():
+    """The pre-exec setup ties a node to the launcher that built it (PR_SET_PDEATHSIG); a node
+    whose launcher is already gone when the setup runs (killed between the fork and the prctl,
+    so no death signal will come) exits instead of running orphaned. Here the setup built by
+    this process runs in the child of another one: that child must exit 1 without exec'ing."""
+    setup = graph._child_setup(0)
+    pid = os.fork()
+    if pid == 0:  # the "other launcher": its child's parent is not the one setup was built in
+        try:
+            r = subprocess.run([sys.executable, "-c", "print('exec')"], preexec_fn=setup,
+                               capture_output=True, timeout=30)
+            os._exit(0 if (r.returncode, r.stdout) == (1, b"") else 3)
+        except BaseException:
+            os._exit(4)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    ran = subprocess.run([sys.executable, "-c", "print('exec')"], preexec_fn=setup, capture_output=True,
+                         timeout=30)  # from its own launcher the node runs
+    assert (ran.returncode, ran.stdout) == (0, b"exec\n")
