@@ -44,7 +44,7 @@ from cartpole_sim.model import CartpoleParams
 
 from . import sac_episode_log as episode_log
 from .rollout import evaluate
-from .sac import DEFAULT_FORCES, POLICY_DIR, SacController, observation_name
+from .sac import DEFAULT_FORCES, POLICY_DIR, SHIPPED_FORCES, SacController, observation_name
 from .sac_networks import ALPHA, APPENDIX_F, NET_ARCH, make_sac
 from .z_features import ORDER, feature_scales
 from .z_history import HISTORY
@@ -107,13 +107,16 @@ class TrainingConfig:
         """The config of an argparse namespace with (at least) one attribute per field."""
         return cls(**{f.name: getattr(namespace, f.name) for f in fields(cls)})
 
-    def variant(self) -> str:
-        """'' for the shipped networks on the point mass, else what the ablation changes, the
-        plant's suffix last ('_critic-z', '_raw', '_uK', '_rod'): it ends the run's and the
-        policy's names."""
+    def variant(self, sensor: str | None = None) -> str:
+        """What the ablation changes, the plant's suffix last ('_critic-z', '_raw', '_uK',
+        '_rod'). With `sensor`, the end of that cell's policy name: '_uK' where K is not the
+        sensor's shipped K (sac.SHIPPED_FORCES), so '' for the shipped recipe of every sensor.
+        Without, the end of a run directory's name: '_uK' where K is not train_sac.py's default
+        (a run directory's name does not depend on the sensor's recipe)."""
         parts = ([] if self.critic == "state" else ["_critic-z"]) + \
             ([] if self.actor_input == "differences" else ["_raw"])
-        parts += [f"_u{self.forces}"] if self.forces != DEFAULT_FORCES else []
+        reference = DEFAULT_FORCES if sensor is None else SHIPPED_FORCES[sensor]
+        parts += [f"_u{self.forces}"] if self.forces != reference else []
         return "".join(parts) + PLANT_SUFFIX[self.pole_model]
 
     def flags(self) -> str:
@@ -133,9 +136,11 @@ def run_dir(sensor: str, fixation_m: float, config: TrainingConfig) -> str:
 
 
 def policy_stem(sensor: str, fixation_m: float, config: TrainingConfig) -> str:
-    """out_dir/sac_<sensor>_l0_<l0:.2f><variant>, without extension (.zip, .json, .png,
-    _episodes.csv follow); for the shipped networks cells.sac_file's name of the plant's policy."""
-    return os.path.join(config.out_dir, os.path.splitext(sac_file(sensor, fixation_m))[0] + config.variant())
+    """out_dir/sac_<sensor>_l0_<l0:.2f><variant(sensor)>, without extension (.zip, .json, .png,
+    _episodes.csv follow); for the sensor's shipped recipe cells.sac_file's name of the plant's
+    policy (so `--forces 50` on RGB writes the file the graph loads, and the default 10 on RGB
+    a policy named _u10)."""
+    return os.path.join(config.out_dir, os.path.splitext(sac_file(sensor, fixation_m))[0] + config.variant(sensor))
 
 
 def train_command(sensor: str, fixation_m: float, config: TrainingConfig) -> str:

@@ -86,7 +86,8 @@ def main(argv=None) -> int:
                          "(what the paper's code simulated); a rod policy's name ends in _rod")
     ap.add_argument("--out-dir", default=POLICY_DIR,
                     help="where the policy, its metadata, log and curve go (default: the shipped ones); "
-                         "an ablation's names end in _critic-z, _raw, _uK and/or _rod")
+                         "an ablation's names end in _critic-z, _raw, _uK (K other than the sensor's "
+                         "shipped one) and/or _rod")
     ap.add_argument("--data-dir", default=DATA_DIR)
     a = ap.parse_args(argv)
     try:

@@ -12,7 +12,7 @@ import pytest
 
 from cartpole_control import sac_episode_log as episode_log
 from cartpole_control.rollout import evaluate
-from cartpole_control.sac import POLICY_DIR, SacController
+from cartpole_control.sac import DEFAULT_FORCES, POLICY_DIR, SHIPPED_FORCES, SacController
 from cartpole_control.sac_training import (EVAL_EPISODES, EVAL_SEED_OFFSET, STOP_AT, Progress, TrainingConfig,
                                            TrainingError, Validation, plot_curve, policy_stem, run_dir,
                                            should_validate, train_cell, transfer_cell)
@@ -43,9 +43,25 @@ def test_names_are_the_cells_names_with_the_ablation_before_the_plant(tmp_path):
     assert policy_stem("true", 0.9, ablation) == str(tmp_path / "p" / "sac_true_l0_0.90_critic-z_raw_u0_rod")
     assert run_dir("true", 0.9, ablation) == str(tmp_path / "d" / "true_l0_0.90_seed3_critic-z_raw_u0_rod")
     assert run_dir("rgb", 1.0, TrainingConfig()).endswith(os.path.join("data", "sac", "rgb_l0_1.00_seed0"))
-    windowed = TrainingConfig(feature_window=32)  # its own run, the shipped policy's name
+    windowed = TrainingConfig(feature_window=32)  # its own run, the same policy name
     assert run_dir("rgb", 1.0, windowed).endswith(os.path.join("data", "sac", "rgb_l0_1.00_seed0_w32"))
     assert policy_stem("rgb", 1.0, windowed) == policy_stem("rgb", 1.0, shipped)
+
+
+def test_a_policy_name_marks_k_against_the_sensors_shipped_recipe_a_run_directory_against_the_default():
+    """RGB ships z+u50 (sac.SHIPPED_FORCES): --forces 50 on RGB writes the file the graph loads,
+    the default K = 10 a _u10 policy; on true z and depth K = 10 is the shipped name. Run
+    directories keep naming K against train_sac.py's default, whatever the sensor."""
+    rgb_recipe = TrainingConfig(forces=50, feature_window=32)
+    assert SHIPPED_FORCES["rgb"] == 50 and SHIPPED_FORCES["true"] == SHIPPED_FORCES["depth"] == DEFAULT_FORCES
+    assert rgb_recipe.variant("rgb") == "" and rgb_recipe.variant("true") == "_u50"
+    assert policy_stem("rgb", 0.7, rgb_recipe) + ".zip" == os.path.join(POLICY_DIR, sac_file("rgb", 0.7))
+    assert policy_stem("depth", 0.7, rgb_recipe).endswith("sac_depth_l0_0.70_u50")
+    assert policy_stem("rgb", 0.7, TrainingConfig()).endswith("sac_rgb_l0_0.70_u10")
+    assert policy_stem("true", 0.7, TrainingConfig()) + ".zip" == os.path.join(POLICY_DIR, sac_file("true", 0.7))
+    assert run_dir("rgb", 0.7, rgb_recipe).endswith(os.path.join("data", "sac", "rgb_l0_0.70_seed0_u50_w32"))
+    assert run_dir("rgb", 0.7, TrainingConfig()).endswith(os.path.join("data", "sac", "rgb_l0_0.70_seed0"))
+    assert TrainingConfig(forces=50, pole_model="uniform_rod").variant("rgb") == "_rod"
 
 
 def test_config_refuses_what_the_script_refuses():
