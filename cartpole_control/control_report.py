@@ -15,6 +15,7 @@ runs/ by default, so an interrupted report resumes.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -34,7 +35,7 @@ from cartpole_sim.result_store import REPO_ROOT, ResultStore
 from .result_cache import CACHE_DIR
 from .sample_complexity import BUDGETS, fig4_rows, plot_fig4
 from .shipped_table import shipped_document, shipped_rows
-from .tab2 import tab2_document, tab2_markdown, tab2_rows
+from .tab2 import row_force_limit, tab2_document, tab2_rows
 from .weight_selection import WEIGHTS_FILE, chosen_weights
 
 
@@ -80,7 +81,7 @@ class ReportPlan:
 
     def design_count(self) -> int:
         """Designs the plan makes (a progress bar's total)."""
-        n = len(self.fixations) * (len(self.sensors) + 1)
+        n = 2 * len(self.fixations) * (len(self.sensors) + 1)  # Tab. 2: two force-limit protocols
         if not self.skip_fig4:
             n += len(self.fig4_sensors) * len(self.fixations) * len(self.budgets) * self.datasets * len(self.fig4_methods)
         return n + len(self.fixations) * len(IO_METHODS) * len(self.noise_sigmas) * self.noise_datasets
@@ -107,7 +108,7 @@ def compute(plan: ReportPlan, cache: ResultStore) -> ReportRows:
     for f in plan.fixations:
         true = load_cell(plan.bags_root, "true", f, plan.pole_model)
         out.designs += tab2_rows(cache, true, f, plan.sensors, eps, nu, plan.iterations, p)
-        bar.update(len(plan.sensors) + 1)
+        bar.update(2 * (len(plan.sensors) + 1))
         out.noise += [noise_design(cache, true, m, f, sigma, k, eps["true"], p) for m in IO_METHODS
                       for sigma in plan.noise_sigmas for k in range(plan.noise_datasets)]
         bar.update(len(IO_METHODS) * len(plan.noise_sigmas) * plan.noise_datasets)
@@ -124,11 +125,19 @@ def compute(plan: ReportPlan, cache: ResultStore) -> ReportRows:
 BOOKKEEPING = ("key", "legacy_key", "migrated", "pole_model")  # cache fields, not results (the plant: OUT's name)
 
 
+def table_name(row: dict) -> str:
+    """A design's table in results.json: 'fig4', 'tab2' (force clamped to the actuator's limit)
+    or 'tab2_no_force_limit' (the paper's evaluation)."""
+    if not row.get("tab2"):
+        return "fig4"
+    return "tab2_no_force_limit" if math.isinf(row_force_limit(row)) else "tab2"
+
+
 def results_json(rows: ReportRows, eps: dict) -> dict:
     """results.json: one entry per (design, test sensor), and the two noise studies' rows."""
     out = [{"fixation": r["fixation"], "sensor": s, "method": r["method"], "samples": r["samples"],
             "dataset": r["dataset"], "gamma": r["gamma"], "hinf_T": r["hinf_T"], "bound": r["bound"],
-            "max_angle_deg": ang, "table": "tab2" if r.get("tab2") else "fig4"}
+            "max_angle_deg": ang, "table": table_name(r)}
            for r in rows.designs for s, ang in r["angles"].items()]
     return {"epsilon": eps, "rows": out,
             "closed_loop_noise": [{k: v for k, v in r.items() if k not in BOOKKEEPING} for r in rows.closed],
@@ -138,7 +147,7 @@ def results_json(rows: ReportRows, eps: dict) -> dict:
 def write(plan: ReportPlan, rows: ReportRows) -> dict[str, str]:
     """Write every section that has rows; {file name: text} of the markdown written."""
     eps, _ = chosen_weights(plan.pole_model, plan.weights)
-    docs = {"tab2.md": tab2_document(tab2_markdown(rows.designs, plan.fixations)) if rows.designs else None,
+    docs = {"tab2.md": tab2_document(rows.designs, plan.fixations) if rows.designs else None,
             "shipped.md": shipped_document(rows.shipped) if rows.shipped else None,
             "ident.md": ident_document(rows.ident) if rows.ident else None,
             "closed_loop_noise.md": closed_loop_document(closed_loop_table(

@@ -41,10 +41,13 @@ def perception_digest(sensors: Sequence[str], fixation_m: float) -> list[str]:
 
 def design_key(method: str, data_sensor: str, fixation_m: float, samples: int | None,
                trajectories: int | None, dataset: int, epsilon: float, nu: float, sensors: Sequence[str],
-               iterations: int, pole_model: str = DEFAULT_POLE_MODEL) -> str:
-    """What a design row is, without its code and data digests."""
+               iterations: int, pole_model: str = DEFAULT_POLE_MODEL,
+               force_limit_n: float = CartpoleParams.force_limit_n) -> str:
+    """What a design row is, without its code and data digests; a force limit other than the
+    actuator's [N] (the angles' trials) ends it ('|F inf': none)."""
+    limit = "" if force_limit_n == CartpoleParams.force_limit_n else f"|F {force_limit_n:g}"
     return (f"design|{pole_model}|{method}|{data_sensor}|{fixation_m:.2f}|{samples}|{trajectories}|{dataset}"
-            f"|eps{epsilon:g}|nu{nu:g}|{','.join(sensors)}|it{iterations}")
+            f"|eps{epsilon:g}|nu{nu:g}|{','.join(sensors)}|it{iterations}{limit}")
 
 
 def design_row(cache: ResultCache, cell: CellData, method: str, fixation_m: float, samples: int | None,
@@ -53,9 +56,10 @@ def design_row(cache: ResultCache, cell: CellData, method: str, fixation_m: floa
                params: CartpoleParams = CartpoleParams()) -> dict:
     """One design (cached) on `cell`'s data: `samples` random samples of dataset seed `dataset`,
     or, with `trajectories`, that many whole trajectories (a random permutation seeded by
-    `dataset`; Tab. 2); the angle [deg] of the controller with each of `sensors`."""
+    `dataset`; Tab. 2); the angle [deg] of the controller with each of `sensors`, its force
+    clamped to params.force_limit_n [N] in those trials (math.inf: not clamped)."""
     what = design_key(method, data_sensor, fixation_m, samples, trajectories, dataset, epsilon, nu, sensors,
-                      iterations, params.pole_model)
+                      iterations, params.pole_model, params.force_limit_n)
     key = cache_key(what, source_digest(DESIGN_ROW_SOURCES),
                     combine(cell.digest, *perception_digest(sensors, fixation_m)))
     row = cache.get(key)
@@ -65,7 +69,8 @@ def design_row(cache: ResultCache, cell: CellData, method: str, fixation_m: floa
     if trajectories is not None:
         idx = np.random.default_rng(dataset).permutation(len(data))[:trajectories]
         data, samples = [data[i] for i in idx], None
-    row = {"key": key, "fixation": fixation_m, "pole_model": params.pole_model, "method": method,
+    row = {"key": key, "fixation": fixation_m, "pole_model": params.pole_model,
+           "force_limit_n": params.force_limit_n, "method": method,
            "data_sensor": data_sensor, "samples": samples, "dataset": dataset, "epsilon": epsilon,
            "noise_weight": nu, "iterations": iterations}
     try:

@@ -4,10 +4,21 @@ Columns: an H-infinity controller synthesized on a full-state least-squares mode
 TAB2_TRAJECTORIES whole true-z trajectories, with each perception's weights (epsilon, nu),
 tested with that perception (true z, depth CNN, RGB CNN); and one synthesized on an N4SID model
 of 20,000 true-z samples, tested on true z. The paper's values are printed beside ours.
+
+Two protocols, the same controllers: the force clamped to the actuator's limit
+(CartpoleParams.force_limit_n, 10 N, as everywhere in the project) and not clamped at all
+(NO_FORCE_LIMIT), as the paper measured. Its code (jingxixu/rl-vs-control) sends the H-infinity
+controller's output to the env unclipped (enjoy_hinf_controller.py: ``env.step(action)``), and
+the env passes it to PyBullet as a joint force (cartpole_env.py: ``force = action``, TORQUE_CONTROL,
+which acts for the first of the period's 5 sub-steps only, so the cart gets a fifth of the
+commanded impulse; an identified model absorbs that gain, and without a clamp it changes nothing
+else). The 10 N limit binds at small angles: a controller's first force on a 1 deg tilt is
+already at it for the true-z designs.
 """
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 
 from cartpole_sim.model import CartpoleParams
@@ -20,6 +31,7 @@ from cartpole_sim.result_store import ResultStore
 TAB2_TRAJECTORIES = 100
 TAB2_N4SID_SAMPLES = 20000
 TAB2_SENSORS = ("true", "depth", "rgb")
+NO_FORCE_LIMIT = math.inf  # [N] the paper's evaluation: the H-infinity force is never clamped
 
 
 def paper_tab2(path: str = PAPER) -> dict[float, list[float]]:
@@ -35,22 +47,34 @@ def paper_tab2(path: str = PAPER) -> dict[float, list[float]]:
 def tab2_rows(cache: ResultStore, cell: CellData, fixation_m: float, sensors: Sequence[str],
               eps: Mapping[str, float], nu: Mapping[str, float], iterations: int = 10,
               params: CartpoleParams = CartpoleParams()) -> list[dict]:
-    """The designs of one fixation's row, on the true-z `cell`: full-state per sensor, N4SID."""
-    rows = [design_row(cache, cell, "fullstate", fixation_m, None, 0, eps[s], [s], "true", iterations,
-                       trajectories=TAB2_TRAJECTORIES, nu=nu[s], params=params) for s in sensors]
-    rows.append(design_row(cache, cell, "n4sid", fixation_m, min(TAB2_N4SID_SAMPLES, cell.samples), 0,
-                           eps["true"], ["true"], "true", iterations, params=params))
+    """The designs of one fixation's row, on the true-z `cell`: full-state per sensor, N4SID,
+    each measured with the force clamped to params' limit and with it not clamped."""
+    rows = []
+    for limit in (params.force_limit_n, NO_FORCE_LIMIT):
+        p = params.with_(force_limit_n=limit)
+        rows += [design_row(cache, cell, "fullstate", fixation_m, None, 0, eps[s], [s], "true", iterations,
+                            trajectories=TAB2_TRAJECTORIES, nu=nu[s], params=p) for s in sensors]
+        rows.append(design_row(cache, cell, "n4sid", fixation_m, min(TAB2_N4SID_SAMPLES, cell.samples), 0,
+                               eps["true"], ["true"], "true", iterations, params=p))
     return [dict(r, tab2=True) for r in rows]
 
 
-def tab2_markdown(rows: Sequence[dict], fixations: Sequence[float], paper: Mapping[float, list] | None = None) -> str:
-    """The table: ours, the paper's in parentheses, and the Theorem 1 bound (ZOH)."""
+def row_force_limit(row: Mapping) -> float:
+    """The force limit [N] of a row's angle trials (rows cached before it was recorded: 10 N)."""
+    return row.get("force_limit_n", CartpoleParams.force_limit_n)
+
+
+def tab2_markdown(rows: Sequence[dict], fixations: Sequence[float], paper: Mapping[float, list] | None = None,
+                  force_limit_n: float = CartpoleParams.force_limit_n) -> str:
+    """The table of the rows whose trials clamped the force to `force_limit_n` [N]: ours, the
+    paper's in parentheses, and the Theorem 1 bound (ZOH)."""
     paper = paper_tab2() if paper is None else paper
+    rows = [r for r in rows if r.get("tab2") and row_force_limit(r) == force_limit_n]
     lines = ["| l0 | full-state, true z | full-state, depth | full-state, RGB | N4SID, true z | bound (ZOH) |",
              "|---|---|---|---|---|---|"]
     for f in fixations:
-        fs = [r for r in rows if r.get("tab2") and r["method"] == "fullstate" and r["fixation"] == f]
-        n4 = next((r for r in rows if r.get("tab2") and r["method"] == "n4sid" and r["fixation"] == f), None)
+        fs = [r for r in rows if r["method"] == "fullstate" and r["fixation"] == f]
+        n4 = next((r for r in rows if r["method"] == "n4sid" and r["fixation"] == f), None)
         if not fs:
             continue
         angle = {s: r["angles"][s] for r in fs for s in r["angles"]}
@@ -61,9 +85,14 @@ def tab2_markdown(rows: Sequence[dict], fixations: Sequence[float], paper: Mappi
     return "\n".join(lines)
 
 
-def tab2_document(table: str) -> str:
-    """tab2.md: the table with what its columns are."""
+def tab2_document(rows: Sequence[dict], fixations: Sequence[float], paper: Mapping[float, list] | None = None) -> str:
+    """tab2.md: the table under each protocol, with what its columns are."""
+    limit = CartpoleParams.force_limit_n
     return ("Maximum stabilized initial angle [deg], ours (paper's in parentheses). Full-state columns: "
             f"one model fit to {TAB2_TRAJECTORIES} true-z trajectories, a controller synthesized with each "
             "perception's (epsilon, nu) from controllers/epsilon.json, tested with that perception.\n\n"
-            + table + "\n")
+            f"With the force clamped to the actuator's {limit:g} N (the project's plant):\n\n"
+            + tab2_markdown(rows, fixations, paper, limit) + "\n\n"
+            "With the force not clamped (the paper's evaluation: its code sends the controller's output to "
+            "PyBullet unclipped; cartpole_control/tab2.py), the same controllers:\n\n"
+            + tab2_markdown(rows, fixations, paper, NO_FORCE_LIMIT) + "\n")

@@ -1,6 +1,7 @@
 """The control report's and the synthesis's parts: the cache keyed on code and input, the
 cached designs, the tables, the weights per plant, and a report without its data."""
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -12,14 +13,14 @@ import pytest
 import cartpole_control.design_rows as design_rows
 from cartpole_control.cell_data import CellData, MissingData, collect_command, missing_cells, require_cells
 from cartpole_control.closed_loop_noise import closed_loop_table
-from cartpole_control.control_report import ReportPlan, results_json, ReportRows, run_report
+from cartpole_control.control_report import ReportPlan, results_json, ReportRows, run_report, table_name
 from cartpole_control.ident_check import roots
 from cartpole_control.noise_study import noise_table, noisy
 from cartpole_control.result_cache import trajectories_digest
 from cartpole_control.shipped_table import shipped_rows
 from cartpole_control.shipping import pick_median
 from cartpole_control.sysid.trajectories import Trajectory, total_samples
-from cartpole_control.tab2 import tab2_markdown
+from cartpole_control.tab2 import tab2_document, tab2_markdown, tab2_rows
 from cartpole_control.weight_selection import chosen_weights, weights_key
 from cartpole_sim.episode import EpisodeRules
 from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
@@ -110,7 +111,11 @@ def angles(monkeypatch):
 
     def fake(K, fixation_m, sensor, iterations=10, params=CartpoleParams()):
         calls.append((fixation_m, sensor, iterations, params.pole_model))
+        limits.append(params.force_limit_n)
         return 1.25
+
+    limits = []
+    fake.limits = limits
 
     monkeypatch.setattr(design_rows, "max_angle", fake)
     return calls
@@ -151,6 +156,39 @@ def test_design_row_with_whole_trajectories_takes_a_seeded_subset(tmp_path, angl
     idx = np.random.default_rng(0).permutation(len(trajs))[:10]
     assert r["samples"] == total_samples([trajs[i] for i in idx]) < total_samples(trajs)
     assert "|None|10|0|" in r["key"]
+
+
+def test_tab2_measures_each_design_with_the_force_clamped_and_not_and_keys_them_apart(tmp_path, angles):
+    cell = cell_of(linear_episodes(120))
+    cache = ResultStore(str(tmp_path / "c.jsonl"))
+    eps, nu = {"true": 0.01, "depth": 1.0}, {"true": 1.0, "depth": 10.0}
+    rows = tab2_rows(cache, cell, 1.0, ["true", "depth"], eps, nu, 3)
+    assert [(r["method"], r["force_limit_n"]) for r in rows] == [
+        ("fullstate", 10.0), ("fullstate", 10.0), ("n4sid", 10.0),
+        ("fullstate", math.inf), ("fullstate", math.inf), ("n4sid", math.inf)]
+    assert design_rows.max_angle.limits == [10.0] * 3 + [math.inf] * 3  # what the angle trials clamp to
+    assert len({r["key"] for r in rows}) == 6 and all("|F inf" in r["key"] for r in rows[3:])
+    assert not any("|F " in r["key"] for r in rows[:3])  # the actuator's rows keep their old keys
+    assert [table_name(r) for r in rows] == ["tab2"] * 3 + ["tab2_no_force_limit"] * 3
+    assert table_name({"method": "arxhk"}) == "fig4"
+    out = results_json(ReportRows(designs=rows), eps)
+    assert json.loads(json.dumps(out, allow_nan=False)) == out  # strict JSON: no infinity in it
+    doc = tab2_document(rows, [1.0], paper={1.0: [7.73, 8.94, 7.05, 7.05]})
+    assert doc.count("| 1.0 | 1.25 (7.73) | 1.25 (8.94) | - (7.05) | 1.25 (7.05) |") == 2
+
+
+def test_without_the_force_clamp_the_image_weights_design_holds_a_larger_angle():
+    """The exact plant at l0 = 1 with the image weights (eps 1, nu 10): its first forces on a
+    few degrees exceed 10 N, so the clamp, not the controller, bounds its angle (about 3 deg
+    clamped, 11 not; README, Tab. 2)."""
+    from cartpole_control.basis_study import plant_in_basis
+    from cartpole_control.design import design, max_angle
+
+    d, rec = design(plant_in_basis(1.0, "physical"), 1.0, 1.0, noise_weight=10.0)
+    assert rec["stable_with_true"]
+    clamped = max_angle(d.K, 1.0, "true", 6)
+    free = max_angle(d.K, 1.0, "true", 6, params=CartpoleParams().with_(force_limit_n=math.inf))
+    assert 2.0 < clamped < 4.5 and free > 2 * clamped, (clamped, free)
 
 
 # --- the tables -------------------------------------------------------------------------------
