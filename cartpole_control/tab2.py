@@ -7,13 +7,15 @@ of 20,000 true-z samples, tested on true z. The paper's values are printed besid
 
 Two protocols, the same controllers: the force clamped to the actuator's limit
 (CartpoleParams.force_limit_n, 10 N, as everywhere in the project) and not clamped at all
-(NO_FORCE_LIMIT), as the paper measured. Its code (jingxixu/rl-vs-control) sends the H-infinity
-controller's output to the env unclipped (enjoy_hinf_controller.py: ``env.step(action)``), and
-the env passes it to PyBullet as a joint force (cartpole_env.py: ``force = action``, TORQUE_CONTROL,
-which acts for the first of the period's 5 sub-steps only, so the cart gets a fifth of the
-commanded impulse; an identified model absorbs that gain, and without a clamp it changes nothing
-else). The 10 N limit binds at small angles: a controller's first force on a 1 deg tilt is
-already at it for the true-z designs.
+(NO_FORCE_LIMIT), as in the paper's evaluation. Its code (jingxixu/rl-vs-control) sends the
+H-infinity controller's output to the env unclipped (enjoy_hinf_controller.py:
+``env.step(action)``), and the env passes it to PyBullet as a joint force (cartpole_env.py:
+``force = action``, TORQUE_CONTROL, which acts for the first of the period's 5 sub-steps only,
+so the cart gets a fifth of the commanded impulse; an identified model absorbs that gain, and
+without a clamp it changes nothing else). That evaluation also replaces each trial's first
+force by 0, which is not done here (README, Tab. 2, measures what it does). The 10 N clamp
+binds early: not clamped, the true-z designs' first force on a 1 deg tilt is about 130 N, the
+image designs' about 4 N.
 """
 from __future__ import annotations
 
