@@ -73,12 +73,19 @@ def test_a_burst_of_garbage_on_every_topic_is_counted_and_changes_nothing(domain
     assert r["perception_stats"]["rejected_joint_states"] == sent["joint_states"]
 
 
+# The stop outlasts the sim's default ack_timeout_s (2 s) plus two lockstep_timeout_s (1 s):
+# the stop lands just after an episode ends, where the sim may first wait out the stopped
+# controller's start ack, and only then time out on frames (with 3 s, the first lockstep timeout
+# and the SIGCONT could coincide: 0 timeouts seen once in a loaded full run).
+STALL_S = 2.0 + 2 * 1.0
+
+
 @pytest.mark.parametrize("node", ["perception", "controller"])
 def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node, tmp_path):
-    """SIGSTOP perception or the controller for 3 s mid-run (once the first episode has ended,
-    however long the start-up took on a loaded machine), then SIGCONT: the lockstep sim steps on
-    with 0 N after each lockstep_timeout_s (counted), and the run ends with every episode; the
-    nodes' late answers to frames already stepped are counted as stale."""
+    """SIGSTOP perception or the controller for STALL_S mid-run (once the first episode has
+    ended, however long the start-up took on a loaded machine), then SIGCONT: the lockstep sim
+    steps on with 0 N after each lockstep_timeout_s (counted), and the run ends with every
+    episode; the nodes' late answers to frames already stepped are counted as stale."""
     from cartpole_sim.sweep import read_progress
 
     progress = str(tmp_path / "progress.json")
@@ -89,7 +96,7 @@ def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node, tm
         if "stopped" not in times and read_progress(progress) > 0:
             os.kill(pids[node], signal.SIGSTOP)
             times["stopped"] = now
-        elif "stopped" in times and "resumed" not in times and now - times["stopped"] > 3.0:
+        elif "stopped" in times and "resumed" not in times and now - times["stopped"] > STALL_S:
             os.kill(pids[node], signal.SIGCONT)
             times["resumed"] = now
 
@@ -98,4 +105,4 @@ def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node, tm
     r = run_graph(s, timeout_s=240, monitor=stall)
     assert "resumed" in times, "the run ended before the node was resumed"
     assert r["episodes"] == EPISODES and len(r["results"]) == EPISODES
-    assert r["lockstep_timeouts"] >= 1
+    assert r["lockstep_timeouts"] >= 1, {k: r.get(k) for k in ("unacked_starts", "stale_forces")}
