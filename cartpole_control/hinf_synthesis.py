@@ -13,8 +13,11 @@ An H-infinity controller u = K y with ||T_rw||_inf < gamma keeps the loop stable
 stable Delta: r -> w with ||Delta||_inf < 1 / gamma (small gain). That Delta is the
 unstructured uncertainty in feedback with the model of the paper's Fig. 4: a model error
 x+ = (A + dA) x + (B + dB) u, y = (C + dC) x is w_x = [dA, dB / eps] r, w_y = [dC, 0] r, so
-gamma bounds the model error tolerated. With a single full block, mu-synthesis (MATLAB's
-musyn with one ultidyn, as the paper used) is H-infinity synthesis of this interconnection.
+gamma bounds the model error tolerated. The paper's code (robust_control.m) ran MATLAB's musyn
+on feedback(P, H), with H a 6x6 ultidyn around every input and output of P (the force and z
+included): a robust-performance problem with two blocks. Approximated with a constant D-scaling,
+it changes the controllers' stabilized angles by under 3% (README, Tab. 2: paper_musyn.py), so
+this module synthesizes P itself.
 
 Bounded time. python-control 0.10.2's ``hinfsyn`` ignores the plant's sampling time and
 always calls SLICOT's continuous-time routine SB10AD; on the discrete plant it ran for over
