@@ -144,10 +144,19 @@ def results_json(rows: ReportRows, eps: dict) -> dict:
             "noise_study": [{k: v for k, v in r.items() if k not in BOOKKEEPING} for r in rows.noise]}
 
 
+def weights_source(path: str) -> str:
+    """How tab2.md names a weights file: relative to cartpole_control/ (controllers/epsilon.json)
+    if it is in the package, else its absolute path."""
+    package = os.path.dirname(os.path.dirname(os.path.abspath(WEIGHTS_FILE)))
+    rel = os.path.relpath(os.path.abspath(path), package)
+    return os.path.abspath(path) if rel.startswith(os.pardir) else rel
+
+
 def write(plan: ReportPlan, rows: ReportRows) -> dict[str, str]:
     """Write every section that has rows; {file name: text} of the markdown written."""
     eps, _ = chosen_weights(plan.pole_model, plan.weights)
-    docs = {"tab2.md": tab2_document(rows.designs, plan.fixations) if rows.designs else None,
+    docs = {"tab2.md": tab2_document(rows.designs, plan.fixations, weights_source=weights_source(plan.weights))
+            if rows.designs else None,
             "shipped.md": shipped_document(rows.shipped) if rows.shipped else None,
             "ident.md": ident_document(rows.ident) if rows.ident else None,
             "closed_loop_noise.md": closed_loop_document(closed_loop_table(

@@ -1,6 +1,6 @@
 """From recorded data to a checked H-infinity controller: identify, synthesize, check, measure.
 
-The steps of Sec. 3.2 and Appendix D as plain functions, shared by scripts/identify.py,
+The steps of Sec. 3.2 and Appendix E as plain functions, shared by scripts/identify.py,
 scripts/synthesize.py and scripts/control_report.py:
 
   identify()  a model from a random sample budget of trajectories (one "dataset");

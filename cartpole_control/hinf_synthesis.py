@@ -38,7 +38,7 @@ import slycot
 
 from .sysid.linear_model import LinearModel
 
-PAPER_EPSILON = {"true": 5e-3, "depth": 1e-6, "rgb": 1e-6}  # Appendix D
+PAPER_EPSILON = {"true": 5e-3, "depth": 1e-6, "rgb": 1e-6}  # Appendix E (Controller Synthesis Experimental Procedure)
 
 
 def generalized_plant(model: LinearModel, epsilon: float, noise_weight: float = 1.0) -> control.StateSpace:

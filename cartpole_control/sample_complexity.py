@@ -1,7 +1,7 @@
 """Fig. 4 of the paper: the maximum stabilized angle against the identification budget.
 
 Per fixation and identification method (ARXHK, the paper's; N4SID beside it), `datasets`
-random datasets at each budget of BUDGETS samples (Appendix D), each a cached design
+random datasets at each budget of BUDGETS samples (Appendix E), each a cached design
 (design_rows); the plot draws the median and quartiles, one panel per data sensor.
 """
 from __future__ import annotations
@@ -16,7 +16,7 @@ from .cell_data import CellData
 from .design_rows import design_row
 from cartpole_sim.result_store import ResultStore
 
-BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix D
+BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix E
 FIG4_METHODS = ("arxhk", "n4sid")
 
 

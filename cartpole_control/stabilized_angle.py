@@ -1,4 +1,4 @@
-"""Maximum stabilized initial angle by bisection (paper Tab. 2 and Appendix D).
+"""Maximum stabilized initial angle by bisection (paper Tab. 2 and Appendix E).
 
 All initial states zero but the pole angle theta0; a trial succeeds when the controller keeps
 the cartpole within the episode limits for the whole episode (500 steps). The search bisects

@@ -87,12 +87,15 @@ def tab2_markdown(rows: Sequence[dict], fixations: Sequence[float], paper: Mappi
     return "\n".join(lines)
 
 
-def tab2_document(rows: Sequence[dict], fixations: Sequence[float], paper: Mapping[float, list] | None = None) -> str:
-    """tab2.md: the table under each protocol, with what its columns are."""
+def tab2_document(rows: Sequence[dict], fixations: Sequence[float], paper: Mapping[float, list] | None = None,
+                  weights_source: str = "controllers/epsilon.json") -> str:
+    """tab2.md: the table under each protocol, with what its columns are; `weights_source`: the
+    file the designs' (epsilon, nu) came from (weight_selection.chosen_weights)."""
     limit = CartpoleParams.force_limit_n
     return ("Maximum stabilized initial angle [deg], ours (paper's in parentheses). Full-state columns: "
             f"one model fit to {TAB2_TRAJECTORIES} true-z trajectories, a controller synthesized with each "
-            "perception's (epsilon, nu) from controllers/epsilon.json, tested with that perception.\n\n"
+            f"perception's (epsilon, nu) from {weights_source}, tested with that "
+            "perception.\n\n"
             f"With the force clamped to the actuator's {limit:g} N (the project's plant):\n\n"
             + tab2_markdown(rows, fixations, paper, limit) + "\n\n"
             "With the force not clamped (the paper's evaluation: its code sends the controller's output to "

@@ -39,7 +39,9 @@ fixation, sensor, method, samples, gamma, hinf_T, bound, max_angle_deg.
 
 --pole-model uniform_rod reports on the rod plant (bags <sensor>_l0_<l0>_rod, controllers
 hinf_<method>_<sensor>_l0_<l0>_rod.json, weights epsilon.json's <sensor>_rod) into
-reports/control_rod.
+reports/control_rod. --weights cartpole_control/controllers/paper_weights.json designs with the
+paper's weights instead (Appendix E's epsilon, nu = 1): with the rod and Tab. 2's unclamped
+protocol, that is Tab. 2 as the paper ran it (README, The paper as it was run).
 
 The sections are modules of cartpole_control (control_report.py runs them: tab2,
 sample_complexity, ident_check, noise_study, closed_loop_noise, shipped_table).
@@ -47,6 +49,8 @@ sample_complexity, ident_check, noise_study, closed_loop_noise, shipped_table).
 Example:
   python scripts/control_report.py --fixations 1.0 0.9 0.8 0.7 --sensors true depth rgb --json
   python scripts/control_report.py --sensors true --pole-model uniform_rod --skip-fig4 --noise-sigmas
+  python scripts/control_report.py --sensors true depth rgb --pole-model uniform_rod --skip-fig4 \
+      --noise-sigmas --weights cartpole_control/controllers/paper_weights.json --out reports/control_rod_paper
 """
 from __future__ import annotations
 
@@ -61,8 +65,11 @@ from cartpole_control.ident_check import IO_METHODS
 from cartpole_control.noise_study import NOISE_SIGMAS_M
 from cartpole_control.result_cache import CACHE_DIR
 from cartpole_control.sample_complexity import BUDGETS
+from cartpole_control.weight_selection import WEIGHTS_FILE
 from cartpole_sim.cells import SENSORS
 from cartpole_sim.model import POLE_MODELS
+
+PAPER_WEIGHTS_FILE = os.path.join(os.path.dirname(WEIGHTS_FILE), "paper_weights.json")
 
 
 def main(argv=None) -> int:
@@ -79,6 +86,10 @@ def main(argv=None) -> int:
                     help="resumable results, keyed on code and input (default under runs/, gitignored)")
     ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",
                     help="the plant: its bags, controllers and weights (uniform_rod: the _rod ones)")
+    ap.add_argument("--weights", default=WEIGHTS_FILE,
+                    help="(epsilon, nu) per perception and plant, as epsilon.json (default: the chosen ones, "
+                         f"{os.path.relpath(WEIGHTS_FILE)}); the paper's: "
+                         f"{os.path.relpath(PAPER_WEIGHTS_FILE)}")
     ap.add_argument("--skip-fig4", action="store_true")
     ap.add_argument("--fig4-sensors", nargs="+", choices=SENSORS, default=None,
                     help="the data Fig. 4 identifies on (default: --sensors); each image panel costs "
@@ -91,12 +102,14 @@ def main(argv=None) -> int:
     ap.add_argument("--noise-episodes", type=int, default=20, help="closed-loop noise: episodes per sigma")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    if not os.path.isfile(a.weights):
+        ap.error(f"--weights: no such file: {a.weights}")
     import torch
 
     torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend (see Perception)
     plan = ReportPlan(a.fixations, a.sensors, a.budgets, a.datasets, a.iterations, a.bags_root, a.out, a.cache,
                       a.skip_fig4, a.fig4_sensors, a.fig4_methods, a.noise_sigmas, a.noise_datasets,
-                      a.noise_episodes, a.pole_model)
+                      a.noise_episodes, a.pole_model, weights=a.weights)
     try:
         out = run_report(plan)
     except MissingData as e:

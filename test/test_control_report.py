@@ -276,6 +276,25 @@ def test_chosen_weights_per_plant_with_the_papers_where_unchosen(tmp_path):
     assert weights_key("rgb", "uniform_rod") == "rgb_rod" and weights_key("rgb") == "rgb"
 
 
+def test_the_papers_weights_file_holds_appendix_e_for_both_plants_and_tab2_names_its_source():
+    """--weights cartpole_control/controllers/paper_weights.json: Appendix E's epsilon and
+    Appendix C's nu = 1 on either plant, whatever epsilon.json chose; tab2.md says which file."""
+    from cartpole_control.control_report import weights_source
+    from cartpole_control.hinf_synthesis import PAPER_EPSILON
+    from cartpole_control.weight_selection import WEIGHTS_FILE
+
+    paper = os.path.join(os.path.dirname(WEIGHTS_FILE), "paper_weights.json")
+    for plant in ("point_mass", "uniform_rod"):
+        assert chosen_weights(plant, paper) == (PAPER_EPSILON, {"true": 1.0, "depth": 1.0, "rgb": 1.0})
+    assert chosen_weights("point_mass")[0] != PAPER_EPSILON  # epsilon.json chose others
+    assert weights_source(WEIGHTS_FILE) == "controllers/epsilon.json"
+    assert weights_source(paper) == "controllers/paper_weights.json"
+    assert weights_source("/tmp/w.json") == "/tmp/w.json"  # a file outside the package: its path
+    rows = [{"tab2": True, "method": "fullstate", "fixation": 1.0, "angles": {"true": 7.59}, "bound": 1.0}]
+    assert "from controllers/epsilon.json, tested" in tab2_document(rows, [1.0], paper={})
+    assert "from controllers/paper_weights.json, tested" in tab2_document(rows, [1.0], {}, weights_source(paper))
+
+
 def test_pick_median_ships_the_median_or_the_best_that_gave_a_controller():
     runs = [(100.0, 0, "d0", {}, None), (300.0, 1, "d1", {}, None), (200.0, 2, "d2", {}, None)]
     assert pick_median(runs)[1] == 2

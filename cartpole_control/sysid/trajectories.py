@@ -3,7 +3,7 @@
 Row t of a trajectory is frame t: the state x_t, the measured fixation z_t and the force u_t
 that answered it (applied from t to t+1). The last frame of an episode may have no answer
 (u = NaN). A *sample* is one frame with its answer, the unit of the paper's budgets
-(100 to 20,000 data points, Appendix D).
+(100 to 20,000 data points, Appendix E).
 """
 from __future__ import annotations
 
