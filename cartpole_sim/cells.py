@@ -27,7 +27,7 @@ from .model import POLE_MODELS
 FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # the paper's l0 [m] (Tab. 1)
 SENSORS = ("true", "depth", "rgb")
 CONTROLLERS = ("hinf", "sac")  # the study's two controllers (the graph also runs zero, lqr, excitation)
-METHODS = ("fullstate", "arxhk", "n4sid")  # H-infinity's identification methods (Appendix D)
+METHODS = ("fullstate", "arxhk", "n4sid")  # H-infinity's identification methods (Appendix E)
 DEFAULT_POLE_MODEL = "point_mass"
 PLANT_SUFFIX = {"point_mass": "", "uniform_rod": "_rod"}
 PLANT_LABEL = {"point_mass": "point mass", "uniform_rod": "uniform rod"}
