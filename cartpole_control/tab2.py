@@ -12,8 +12,11 @@ H-infinity controller's output to the env unclipped (enjoy_hinf_controller.py:
 ``env.step(action)``), and the env passes it to PyBullet as a joint force (cartpole_env.py:
 ``force = action``, TORQUE_CONTROL, which acts for the first of the period's 5 sub-steps only,
 so the cart gets a fifth of the commanded impulse; an identified model absorbs that gain, and
-without a clamp it changes nothing else). That evaluation also replaces each trial's first
-force by 0, which is not done here (README, Tab. 2, measures what it does). The 10 N clamp
+without a clamp it changes nothing else). Its reward evaluation also replaces each trial's
+first force by 0, which is not done here (its repository has no code for Tab. 2's bisection;
+README, Tab. 2, measures what the zeroing does). With the rod plant (pole_model uniform_rod)
+and the paper's weights (controllers/paper_weights.json), the unclamped table is Tab. 2 as the
+paper ran it (reports/control_rod_paper). The 10 N clamp
 binds early: not clamped, the true-z designs' first force on a 1 deg tilt is about 130 N, the
 image designs' about 4 N.
 """
