@@ -347,6 +347,14 @@ def test_control_report_script_without_bags_exits_nonzero_naming_collect_sysid_a
     assert snapshot(out) == before and not os.path.exists(os.path.dirname(cache))
 
 
+def test_control_report_script_refuses_a_missing_weights_file_before_writing(tmp_path):
+    out = tmp_path / "control"
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "control_report.py"), "--out", str(out),
+                        "--weights", str(tmp_path / "nope.json")], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--weights: no such file" in p.stderr, p.stderr
+    assert not out.exists()
+
+
 def test_synthesize_script_without_bags_exits_2_naming_collect_sysid_for_the_rod(tmp_path):
     p = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "synthesize.py"), "--bags-root", str(tmp_path),
                         "--out", str(tmp_path / "controllers"), "--fixations", "0.9", "--pole-model", "uniform_rod"],
