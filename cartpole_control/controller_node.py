@@ -4,7 +4,9 @@ A controller is a plain object with ``reset()`` and ``act(measurement) -> force 
 node feeds it either the fixation estimate (/cartpole/fixation, the real controllers) or the
 ground-truth joint states (/cartpole/joint_states, the oracle), and publishes each answer on
 /cartpole/force stamped with the stamp of the measurement it answers. It implements the
-controller's side of the reset protocol described in cartpole_sim/protocol.py.
+controller's side of the reset protocol described in cartpole_sim/protocol.py. With the
+``run_id`` parameter (run_graph sets it) it acts only on messages of its run and stamps its
+own with the run (cartpole_sim/run_identity.py); the others are counted in ``foreign``.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from sensor_msgs.msg import JointState
 from cartpole_sim import protocol as proto
 from cartpole_sim.model import CartpoleParams
 from cartpole_sim.process import run_node
+from cartpole_sim.run_identity import RunIdentity
 
 INPUTS = ("fixation", "joint_states")
 # In lockstep the next frame is the last answered + 1 period; in realtime frames may be missed
@@ -34,6 +37,9 @@ class ControllerNode(Node):
             raise ValueError(f"input must be one of {INPUTS}, got {input_kind!r}")
         self.declare_parameter("stats_path", "")
         self.declare_parameter("control_period_s", CartpoleParams().control_period_s)
+        self.declare_parameter("run_id", "")
+        self.identity = RunIdentity(self.get_parameter("run_id").value)
+        self.frame_id = self.identity.frame()
         self.tau_ns = int(round(self.get_parameter("control_period_s").value * 1e9))
         if self.tau_ns <= 0:
             raise ValueError("parameter control_period_s must be > 0")
@@ -53,6 +59,8 @@ class ControllerNode(Node):
             self.input = self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states, q)
 
     def on_episode(self, msg: DiagnosticArray) -> None:
+        if not self.identity.admit(msg.header.frame_id, proto.EPISODE_TOPIC):
+            return
         event = proto.parse_episode_event(msg)
         if event is None:
             self.stats["events_rejected"] += 1
@@ -79,13 +87,17 @@ class ControllerNode(Node):
         that, the episode's first measurement could pass us by. The sim repeats the start."""
         if self.input.get_publisher_count() == 0:
             return
-        self.pub_ack.publish(proto.episode_event(proto.ACK, self.episode, start, node=self.get_name(),
-                                                 role=proto.CONTROLLER))
+        self.pub_ack.publish(proto.episode_event(proto.ACK, self.episode, start, frame_id=self.frame_id,
+                                                 node=self.get_name(), role=proto.CONTROLLER))
 
     def on_fixation(self, msg: PointStamped) -> None:
+        if not self.identity.admit(msg.header.frame_id, proto.FIXATION_TOPIC):
+            return
         self.answer(msg.header.stamp, msg.point.x)
 
     def on_joint_states(self, msg: JointState) -> None:
+        if not self.identity.admit(msg.header.frame_id, proto.JOINT_STATES_TOPIC):
+            return
         try:
             state = proto.state_from_joint_states(msg)
         except ValueError:
@@ -110,6 +122,7 @@ class ControllerNode(Node):
         u = float(self.controller.act(measurement))
         out = WrenchStamped()
         out.header.stamp = stamp
+        out.header.frame_id = self.frame_id
         out.wrench.force.x = u
         self.pub.publish(out)
         self.last_answered_ns = t
@@ -122,7 +135,7 @@ class ControllerNode(Node):
         path = self.get_parameter("stats_path").value
         if path:
             with open(path, "w") as f:
-                json.dump(self.stats, f)
+                json.dump({**self.stats, "foreign": self.identity.foreign}, f)
 
 
 def run(name: str, make_controller, input_kind: str, args=None) -> int:

@@ -5,7 +5,8 @@ Parameters: ``sensor`` (true | depth | rgb), ``fixation`` (l0 [m], picks the mod
 ``stats_path`` (optional: counters written there as JSON at exit), ``torch_threads`` (CNN
 threads, default 1), ``fixation_readers`` (default 1: the input is subscribed only once that many
 readers of /cartpole/fixation are matched, so no z is published to nobody at start-up; 0 for
-none).
+none), ``run_id`` (run_graph sets it: only images and joint states of that run are used, the
+others counted in ``foreign``; cartpole_sim/run_identity.py).
 
 ``true`` computes z = h + l0 sin(theta) from the ground-truth joint states, so the noise-free
 case runs through the same graph. ``depth`` (32FC1 metres) and ``rgb`` (rgb8) run the trained
@@ -13,6 +14,9 @@ CNN on each image and publish z stamped with the image's stamp. An image of the 
 encoding or size is rejected: logged (throttled), counted in ``rejected_images``, never a
 crash and never a z. A missing model fails at start with the path and the command that
 trains it (exit code 2).
+
+It acknowledges each episode start on /cartpole/episode_ack (role perception) once its input
+and its output are matched; a graph's sim awaits that before the first frame (protocol.py).
 """
 from __future__ import annotations
 
@@ -21,6 +25,7 @@ import sys
 
 import numpy as np
 import torch
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -30,6 +35,7 @@ from cartpole_sim import protocol as proto
 from cartpole_sim.fixation import fixation_depth
 from cartpole_sim.model import check_fixation
 from cartpole_sim.process import run_node
+from cartpole_sim.run_identity import RunIdentity
 
 from .estimator import SENSORS, BadImage, FixationEstimator, model_path  # noqa: F401 (model_path re-exported)
 
@@ -63,6 +69,8 @@ class PerceptionNode(Node):
         self.declare_parameter("stats_path", "")
         self.declare_parameter("fixation_readers", 1, ParameterDescriptor(
             description="subscribe to the input once this many readers of /cartpole/fixation match"))
+        self.declare_parameter("run_id", "", ParameterDescriptor(
+            description="the run whose frames to use (run_graph sets it); empty: every frame"))
         self.declare_parameter("torch_threads", 1, ParameterDescriptor(
             description="threads of the CNN; 1 leaves a core to the sim (2: ~30% faster alone)"))
         sensor = self.get_parameter("sensor").value
@@ -77,6 +85,7 @@ class PerceptionNode(Node):
         self.estimator = FixationEstimator(self.sensor, self.fixation_m,
                                            model_file=self.get_parameter("model_path").value or None)
         self.stats = {"published": 0, "rejected_images": 0, "rejected_joint_states": 0}
+        self.identity = RunIdentity(self.get_parameter("run_id").value)
         self.pub = self.create_publisher(PointStamped, proto.FIXATION_TOPIC, proto.HANDSHAKE_QOS)
         # Discovery is asymmetric: a controller can see this publisher (and ack the sim) before
         # this publisher has matched the controller's reader, and a fixation published then is
@@ -88,6 +97,21 @@ class PerceptionNode(Node):
         self.input = None
         self.wait_timer = self.create_timer(0.01, self.subscribe_when_read)
         self.subscribe_when_read()
+        # the reset handshake (cartpole_sim/protocol.py, step 1): each start of the run is
+        # acknowledged once input and output are matched, so no first frame goes unheard
+        self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
+        self.create_subscription(DiagnosticArray, proto.EPISODE_TOPIC, self.on_episode, proto.EPISODE_QOS)
+
+    def on_episode(self, msg: DiagnosticArray) -> None:
+        if not self.identity.admit(msg.header.frame_id, proto.EPISODE_TOPIC):
+            return
+        event = proto.parse_episode_event(msg)
+        if (event is None or event["kind"] != proto.START or self.input is None
+                or self.input.get_publisher_count() == 0):
+            return  # not a start, or not ready to hear its first frame: the sim repeats it
+        self.pub_ack.publish(proto.episode_event(proto.ACK, event["episode"], event["stamp_ns"],
+                                                 frame_id=self.identity.frame(), node=self.get_name(),
+                                                 role=proto.PERCEPTION))
 
     def subscribe_when_read(self) -> None:
         if self.input is not None or self.pub.get_subscription_count() < self.fixation_readers:
@@ -108,6 +132,8 @@ class PerceptionNode(Node):
         self.stats["published"] += 1
 
     def on_joint_states(self, msg: JointState) -> None:
+        if not self.identity.admit(msg.header.frame_id, proto.JOINT_STATES_TOPIC):
+            return
         try:
             state = proto.state_from_joint_states(msg)
         except ValueError as e:
@@ -118,6 +144,8 @@ class PerceptionNode(Node):
         self.publish(msg.header, fixation_depth(state[0], state[2], self.fixation_m))
 
     def on_image(self, msg: Image) -> None:
+        if not self.identity.admit(msg.header.frame_id, self.input.topic_name):
+            return
         try:
             z = self.estimator.from_image(image_array(msg, self.sensor))
         except BadImage as e:
@@ -132,7 +160,7 @@ class PerceptionNode(Node):
         if path:
             n = max(self.estimator.inferences, 1)
             with open(path, "w") as f:
-                json.dump({**self.stats, "infer_ms_mean": 1e3 * self.estimator.infer_s_total / n}, f)
+                json.dump({**self.stats, "foreign": self.identity.foreign, "infer_ms_mean": 1e3 * self.estimator.infer_s_total / n}, f)
 
 
 def main(args=None) -> int:

@@ -2,9 +2,19 @@
 
 One sim node, one perception node (when the controller reads /cartpole/fixation) and one
 controller node (with ``bag``, a recorder; with ``live``, a live view serving the graph to
-Foxglove on ws://127.0.0.1:<live_port>), each ``python -m <module> --ros-args -p ...``, on the spec's ROS_DOMAIN_ID with
-discovery limited to this host. Every child gets SIGTERM when the parent dies (Linux
-PR_SET_PDEATHSIG), so none outlives the launcher, even one killed with SIGKILL.
+Foxglove on ws://127.0.0.1:<live_port>), each ``python -m <module> --ros-args -p ...``, on a ROS_DOMAIN_ID of its own with discovery
+limited to this host. Every child gets SIGTERM when the parent dies (Linux PR_SET_PDEATHSIG),
+so none outlives the launcher, even one killed with SIGKILL.
+
+Two graphs on one host never meet:
+- the domain id is held exclusively for the graph's life (domains.py: a lock per id, handed
+  to every node, released by the kernel when the last of them exits); without an id the graph
+  takes a free one, an id another graph holds is refused at once (DomainInUse);
+- the sim refuses to start if its domain already has nodes under the graph's names
+  (foreign_nodes.py: a graph started by hand or by another user, which no lock shows);
+- every node acts only on messages of its run (run_identity.py: the run id in every frame
+  id); what it drops is counted in the summary's ``foreign_messages``.
+``shared_domain`` skips the first two, for graphs put on one domain on purpose.
 """
 from __future__ import annotations
 
@@ -20,7 +30,10 @@ import time
 from dataclasses import dataclass, field
 
 from . import protocol as proto
+from .domains import DomainLease, DomainTaken, acquire
+from .foreign_nodes import FOREIGN_NODES_EXIT
 from .live_view import check_port_free
+from .run_identity import new_run_id
 
 # controller name -> (module or path to a .py file, input topic kind)
 CONTROLLERS = {
@@ -41,6 +54,17 @@ FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fast
 
 class GraphError(RuntimeError):
     """A node failed or the graph did not finish in time."""
+
+
+class DomainInUse(GraphError):
+    """The graph's ROS domain holds another graph: its id is locked by another live launcher
+    (``taken``: the DomainTaken with the holder and a free id), or the sim found nodes of
+    another graph there at start-up (``foreign_nodes``: {node name: how many too many})."""
+
+    def __init__(self, message: str, domain_id: int | None, taken: DomainTaken | None = None,
+                 foreign_nodes: dict | None = None) -> None:
+        super().__init__(message)
+        self.domain_id, self.taken, self.foreign_nodes = domain_id, taken, foreign_nodes or {}
 
 
 class Interrupt(KeyboardInterrupt):
@@ -79,7 +103,13 @@ class GraphSpec:
     episodes: int = 5
     mode: str = "lockstep"
     seed: int = 0
-    domain_id: int = 0
+    # ROS_DOMAIN_ID; None: a free one (domains.py), reported in the summary's domain_id
+    domain_id: int | None = None
+    # the run's id in every message's frame id (run_identity.py); None: a new one per run
+    run_id: str | None = None
+    # True: join domain_id without holding it and without the sim's check for another graph
+    # there (graphs put on one domain on purpose; the run id still keeps them apart)
+    shared_domain: bool = False
     # SCHED_FIFO priority for every node in realtime mode (0: the default scheduler). Needs
     # root or CAP_SYS_NICE; without it the nodes run under the default scheduler.
     rt_priority: int = 0
@@ -146,8 +176,18 @@ def live_topics(spec: GraphSpec) -> list[str]:
     return [t for t in topics if t not in (proto.CLOCK_TOPIC, proto.EPISODE_ACK_TOPIC)]
 
 
-def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
-    """name -> argv of every process in the graph."""
+def graph_node_names(spec: GraphSpec) -> list[str]:
+    """The guarded names (foreign_nodes.GUARDED) of the nodes the graph starts, one a node."""
+    names = ["cartpole_sim", "*_controller"]
+    if CONTROLLERS[spec.controller][1] == "fixation":
+        names.append("cartpole_perception")
+    if spec.bag:
+        names.append("cartpole_recorder")
+    return names
+
+
+def node_commands(spec: GraphSpec, workdir: str, run_id: str = "") -> dict[str, list[str]]:
+    """name -> argv of every process in the graph (every node of the run `run_id`)."""
     if spec.controller not in CONTROLLERS:
         raise GraphError(f"unknown controller {spec.controller!r}; one of {sorted(CONTROLLERS)}")
     if spec.sensor not in SENSOR_IMAGES:
@@ -156,7 +196,9 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
     py = [sys.executable, "-u", "-m"]
     sim = {"mode": spec.mode, "fixation": float(spec.fixation), "pole_model": spec.pole_model,
            "episodes": int(spec.episodes), "images": graph_images(spec), "seed": int(spec.seed),
-           "summary_path": os.path.join(workdir, "summary.json"), **spec.sim_params}
+           "summary_path": os.path.join(workdir, "summary.json"), "run_id": run_id,
+           "graph_nodes": "" if spec.shared_domain else ",".join(graph_node_names(spec)),
+           **spec.sim_params}
     # the first frame waits until its readers are matched: perception on true z or the oracle
     # read joint states, perception on images reads the image topic; the recorder reads all.
     # A live view is not counted: it reads these topics only after the first episode event.
@@ -166,12 +208,15 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
         if kind in IMAGE_KINDS[graph_images(spec)]:
             sim.setdefault(param, int(input_kind == "fixation" and spec.sensor == kind)
                            + bool(spec.bag and spec.bag_images))
+    if input_kind == "fixation":
+        sim.setdefault("perception_nodes", 1)  # the sim awaits its start acks too (protocol.py, step 1)
     cmds = {}
     if spec.bag:
         # Started first; the sim waits for its ack before the first frame.
         sim["recorders"] = 1
         cmds["recorder"] = py + ["cartpole_sim.bags.recorder_node"] + _params(
-            {"bag": os.path.abspath(spec.bag), "chunk_size": int(spec.bag_chunk_size)}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
+            {"bag": os.path.abspath(spec.bag), "chunk_size": int(spec.bag_chunk_size), "run_id": run_id,
+             "stats_path": os.path.join(workdir, "recorder_stats.json")}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
     if spec.live:
         # Started before the sim, like the recorder, but no recorder: no acks, no flow control,
         # and none of the readers the sim or perception wait for at start (it reads their
@@ -179,16 +224,17 @@ def node_commands(spec: GraphSpec, workdir: str) -> dict[str, list[str]]:
         cmds["live_view"] = py + ["cartpole_sim.live_view_node"] + _params(
             {"port": int(spec.live_port), "fixation": float(spec.fixation),
              "image_rate_hz": float(spec.live_image_rate_hz),
-             "stats_path": os.path.join(workdir, "live_stats.json")}) + ["-p", "topics:=" + _yaml_list(live_topics(spec))]
+             "stats_path": os.path.join(workdir, "live_stats.json"), "run_id": run_id}) + ["-p", "topics:=" + _yaml_list(live_topics(spec))]
     cmds["sim"] = py + ["cartpole_sim.sim_node"] + _params(sim)
     if input_kind == "fixation":
         # perception takes its input only once every /cartpole/fixation reader has matched
         # (the controller and, with a bag, the recorder), so no fixation is published unheard
         cmds["perception"] = py + ["cartpole_perception.perception_node"] + _params(
             {"sensor": spec.sensor, "fixation": float(spec.fixation),
-             "fixation_readers": 1 + bool(spec.bag),
+             "fixation_readers": 1 + bool(spec.bag), "run_id": run_id,
              "stats_path": os.path.join(workdir, "perception_stats.json")})
-    ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), **spec.controller_params}
+    ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), "run_id": run_id,
+            **spec.controller_params}
     if spec.controller in ("lqr", "hinf", "sac"):  # the model-based and the shipped controllers
         ctrl["pole_model"] = spec.pole_model
     if spec.controller in ("hinf", "sac"):
@@ -258,42 +304,101 @@ def sweep_orphaned_workdirs(root: str = WORK_ROOT) -> list[str]:
     return removed
 
 
-def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor=None) -> dict:
+def hold_domain(spec: GraphSpec, run_id: str) -> DomainLease | None:
+    """The spec's domain, held for this run (None with shared_domain: joined, not held)."""
+    if spec.shared_domain:
+        if spec.domain_id is None:
+            raise GraphError("shared_domain needs an explicit domain_id")
+        return None
+    try:
+        return acquire(spec.domain_id, run_id=run_id)
+    except DomainTaken as e:
+        raise DomainInUse(str(e), spec.domain_id, taken=e) from None
+
+
+def _read_json(path: str) -> dict | None:
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def _sim_failed(code: int, workdir: str, domain_id: int) -> GraphError:
+    if code != FOREIGN_NODES_EXIT:
+        return GraphError(f"node 'sim' exited with code {code}")
+    found = (_read_json(os.path.join(workdir, "summary.json")) or {}).get("foreign_nodes", {})
+    return DomainInUse(
+        f"ROS domain {domain_id} already has nodes of another graph (more nodes named {found} than "
+        f"this graph started): started by hand, by another user, or with shared_domain; the sim "
+        f"refused to start. Stop that graph or leave out the domain id to take a free one",
+        domain_id, foreign_nodes=found)
+
+
+def foreign_messages(summary: dict) -> dict[str, dict[str, int]]:
+    """{node: {topic: messages of other runs it dropped}} from run_graph's summary (nodes that
+    dropped none left out)."""
+    per_node = {"sim": summary.get("foreign", {})}
+    for node in ("controller", "perception", "recorder", "live"):
+        per_node[node] = (summary.get(f"{node}_stats") or {}).get("foreign", {})
+    return {node: dict(c) for node, c in per_node.items() if c}
+
+
+def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor=None,
+              announce=None) -> dict:
     """Run the graph to the end of spec.episodes; return the sim's summary.
 
     The summary gains ``controller_stats`` (resets, answers, races) from the controller,
     ``perception_stats`` (published, rejected_images, infer_ms_mean) from the perception node and,
     with spec.live, ``live_stats`` from the live view (received, forwarded, throttled and
-    ``missed`` per topic, clients). A live port in use raises GraphError before any node starts. Raises
-    GraphError naming the node if any process exits early or fails, or on timeout. ``monitor``,
-    if given, is called every 50 ms while the graph runs with {node name: pid} (for example to
-    sample memory).
+    ``missed`` per topic, clients); ``domain_id`` and ``run_id`` (what the run used),
+    ``foreign_messages`` ({node: {topic: count}} of other runs' messages dropped) and their
+    total ``foreign_total``. A live port in use raises GraphError before any node starts, a
+    domain held by another graph DomainInUse (at once, or from the sim's start-up check).
+    Raises GraphError naming the node if any process exits early or fails, or on timeout.
+    ``monitor``, if given, is called every 50 ms while the graph runs with {node name: pid}
+    (for example to sample memory); ``announce(domain_id, run_id)`` once the domain is held.
     """
     if spec.live:
         try:  # a port in use fails here, before any node starts
             check_port_free(spec.live_port)
         except ValueError as e:
             raise GraphError(str(e)) from None
+    run_id = spec.run_id if spec.run_id is not None else new_run_id()
+    lease = hold_domain(spec, run_id)
+    domain_id = lease.domain_id if lease is not None else spec.domain_id
+    try:
+        if announce is not None:
+            announce(domain_id, run_id)
+        return _run_on_domain(spec, domain_id, run_id, lease, timeout_s, log, monitor)
+    finally:
+        if lease is not None:
+            lease.release()
+
+
+def _run_on_domain(spec: GraphSpec, domain_id: int, run_id: str, lease: DomainLease | None,
+                   timeout_s, log, monitor) -> dict:
     sweep_orphaned_workdirs()
     os.makedirs(WORK_ROOT, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"{os.getpid()}_", dir=WORK_ROOT) as workdir:
-        cmds = node_commands(spec, workdir)
-        env = graph_env(spec.domain_id)
+        cmds = node_commands(spec, workdir, run_id)
+        env = graph_env(domain_id)
         out = log if log is not None else subprocess.DEVNULL
         procs: dict[str, subprocess.Popen] = {}
         setup = _child_setup(spec.rt_priority if spec.mode == "realtime" else 0)
+        # every node holds the domain's lock too: the id stays taken until the last one exits
+        keep = (lease.fd,) if lease is not None else ()
         t0 = time.monotonic()
         interrupted = None
         try:
             for name, argv in cmds.items():
                 procs[name] = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL,
                                                stdout=out, stderr=out, start_new_session=True,
-                                               preexec_fn=setup)
+                                               preexec_fn=setup, pass_fds=keep)
             while True:
                 sim_rc = procs["sim"].poll()
                 if sim_rc is not None:
                     if sim_rc != 0:
-                        raise GraphError(f"node 'sim' exited with code {sim_rc}")
+                        raise _sim_failed(sim_rc, workdir, domain_id)
                     break
                 for name, p in procs.items():
                     if name != "sim" and p.poll() is not None:
@@ -310,21 +415,17 @@ def run_graph(spec: GraphSpec, timeout_s: float | None = None, log=None, monitor
             if "recorder" in procs:
                 stop({"recorder": procs["recorder"]})
             stop(procs)  # the sim writes its summary of the finished episodes on SIGTERM
-        summary_path = os.path.join(workdir, "summary.json")
-        summary = None
-        if os.path.exists(summary_path):
-            with open(summary_path) as f:
-                summary = json.load(f)
-        for node in ("controller", "perception"):  # their counters, written as they stop
-            stats_path = os.path.join(workdir, f"{node}_stats.json")
-            if summary is not None and os.path.exists(stats_path):
-                with open(stats_path) as f:
-                    summary[f"{node}_stats"] = json.load(f)
-        live_path = os.path.join(workdir, "live_stats.json")
-        if summary is not None and os.path.exists(live_path):
-            with open(live_path) as f:
-                live = json.load(f)
-            summary["live_stats"] = live
+        summary = _read_json(os.path.join(workdir, "summary.json"))
+        if summary is not None:
+            # the other nodes' counters, written as they stop
+            for node, file in (("controller", "controller"), ("perception", "perception"),
+                               ("recorder", "recorder"), ("live", "live")):
+                stats = _read_json(os.path.join(workdir, f"{file}_stats.json"))
+                if stats is not None:
+                    summary[f"{node}_stats"] = stats
+            summary["domain_id"], summary["run_id"] = domain_id, run_id
+            summary["foreign_messages"] = foreign_messages(summary)
+            summary["foreign_total"] = sum(sum(c.values()) for c in summary["foreign_messages"].values())
         if interrupted is not None:
             raise GraphInterrupted(interrupted, summary and {**summary, "interrupted": True})
         if summary is None:

@@ -57,6 +57,7 @@ from mcap_ros2.decoder import DecoderFactory
 from . import protocol as proto
 from .bags import msgdefs
 from .fixation import fixation_depth
+from .run_identity import RunIdentity, header_of
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = "127.0.0.1"
@@ -218,7 +219,7 @@ class LiveView:
 
     def __init__(self, make_channel: ChannelFactory, fixation_m: float, topics=DEFAULT_TOPICS,
                  image_rate_hz: float = DEFAULT_IMAGE_RATE_HZ, time_ns: Callable[[], int] = time.time_ns,
-                 monotonic: Callable[[], float] = time.monotonic) -> None:
+                 monotonic: Callable[[], float] = time.monotonic, run_id: str = "") -> None:
         if not 0.0 < fixation_m <= 1.0:
             raise ValueError(f"fixation l0 must be in (0, 1] m, got {fixation_m}")
         if not image_rate_hz >= 0.0:
@@ -227,6 +228,7 @@ class LiveView:
         if unknown:
             raise ValueError(f"unknown topics {unknown}; the graph's topics are {list(proto.TOPIC_TYPES)}")
         self.fixation_m = float(fixation_m)
+        self.identity = RunIdentity(run_id)  # with a run id, another run's messages are dropped
         self.topics = list(topics)
         self.min_interval_s = 1.0 / image_rate_hz if image_rate_hz > 0 else 0.0
         self.time_ns, self.monotonic = time_ns, monotonic
@@ -264,8 +266,19 @@ class LiveView:
     def decode(self, topic: str, data: bytes):
         return self._decoders[proto.TOPIC_TYPES[topic]](data)
 
+    def of_this_run(self, topic: str, data: bytes) -> bool:
+        """Whether a message is of the view's run (always, without a run id); if not, counted
+        in ``foreign``. Every topic it serves has a header."""
+        if not self.identity.run_id:
+            return True
+        try:
+            _, frame_id = header_of(data)
+        except ValueError:
+            frame_id = ""
+        return self.identity.admit(frame_id, topic)
+
     def on_message(self, topic: str, data: bytes) -> None:
-        if topic not in self.channels:
+        if topic not in self.channels or not self.of_this_run(topic, data):
             return
         self.counts["received"][topic] += 1
         if topic in FRAME_TOPICS:
@@ -384,7 +397,8 @@ class LiveView:
                 del self.clients[client_id]
 
     def stats(self) -> dict:
-        return {**{k: dict(v) for k, v in self.counts.items()}, "derived": dict(self.derived),
+        return {**{k: dict(v) for k, v in self.counts.items()}, "foreign": dict(self.identity.foreign),
+                "derived": dict(self.derived),
                 "clients_now": len(self.clients), "clients_seen": self.clients_seen,
                 "clients_peak": self.clients_peak, "slow_client_warnings": self.slow_client_warnings,
                 "image_rate_hz": 1.0 / self.min_interval_s if self.min_interval_s else 0.0,

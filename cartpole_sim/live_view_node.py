@@ -89,6 +89,7 @@ class LiveViewNode(Node):
         self.declare_parameter("backlog", 1024)
         self.declare_parameter("reconcile_s", 0.2)
         self.declare_parameter("stats_path", "")
+        self.declare_parameter("run_id", "")  # run_graph sets it: other runs' messages are dropped
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         port, host, backlog = int(g("port")), str(g("host")), int(g("backlog"))
         if backlog < 1:
@@ -100,7 +101,8 @@ class LiveViewNode(Node):
                                                          data=schema_data),
                                     message_encoding=message_encoding)
 
-        self.view = LiveView(make_channel, float(g("fixation")), list(g("topics")), float(g("image_rate_hz")))
+        self.view = LiveView(make_channel, float(g("fixation")), list(g("topics")), float(g("image_rate_hz")),
+                             run_id=str(g("run_id")))
         self.sdk_log = _SdkLogCounter(self.view, self.get_logger())
         sdk_logger = logging.getLogger("foxglove")
         sdk_logger.addHandler(self.sdk_log)
@@ -119,6 +121,8 @@ class LiveViewNode(Node):
         on_message = self.view.on_message  # ignores /cartpole/episode if not among its topics
 
         def episode_callback(data: bytes, *info) -> None:
+            if not self.view.of_this_run(proto.EPISODE_TOPIC, data):
+                return
             if not self.graph_running:
                 self.graph_running = True
                 self.reconcile()
@@ -127,7 +131,7 @@ class LiveViewNode(Node):
                                  episode_callback, proto.LIVE_QOS, raw=True)
 
         def ack_callback(data: bytes, *info) -> None:  # a controller's reset ack: the sim has started
-            if self.graph_running:
+            if self.graph_running or not self.view.of_this_run(proto.EPISODE_ACK_TOPIC, data):
                 return
             try:
                 event = proto.parse_episode_event(self.view.decode(proto.EPISODE_ACK_TOPIC, data))

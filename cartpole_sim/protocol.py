@@ -11,8 +11,11 @@ Reset protocol (race-free in both modes):
    once every controller (``wait_for_controllers`` of them) has reset and said so with an
    ``ack`` event for that episode on /cartpole/episode_ack (same message type, values
    ``role`` = controller and ``node``), and so has every expected recorder
-   (``recorders``, role = recorder); acks of nodes the sim does not expect change nothing. So no
-   measurement of the new episode exists before every controller has reset. If the acks do
+   (``recorders``, role = recorder) and every expected perception node (``perception_nodes``,
+   role = perception: it acks once its input and output are matched, so the first frame is
+   never published before the run's own perception can hear it, even where another graph's
+   nodes on the domain already match the sim's topics); acks of nodes the sim does not expect
+   change nothing. So no measurement of the new episode exists before every controller has reset. If the acks do
    not come within ``ack_timeout_s`` the sim goes on and counts an unacked start.
 2. A controller resets on ``start`` and answers only measurements stamped >= s; if a
    ``start`` ever arrives after it answered a measurement stamped >= s, it counts a race.
@@ -29,9 +32,13 @@ hold every message it published, since undelivered samples die with its writers.
    episodes. Any other force is counted (``stale_forces`` before the frame, ``future_forces``
    after it) and changes nothing the sim accepts next.
 4. Handshakes are checked the same way: an ack counts only from a node that plays the role it
-   claims in the graph (a controller publishes /cartpole/force, a recorder subscribes to it),
+   claims in the graph (a controller publishes /cartpole/force, a recorder subscribes to it, a
+   perception node publishes /cartpole/fixation),
    only for the current episode, and once per node; progress only from a recorder. Everything
    else is dropped and counted by kind (``handshakes_rejected`` in the sim's summary).
+5. Before any of these checks, every node acts only on messages of its own run: each header's
+   frame_id starts with the run's id (run_identity.py); a message of another run, or of none,
+   is dropped and counted by topic (``foreign_messages`` in run_graph's summary).
 """
 from __future__ import annotations
 
@@ -67,7 +74,7 @@ CAMERA_FRAME = "camera_optical_frame"
 CART_JOINT_NAME, POLE_JOINT_NAME = "cart_slider", "pole_hinge"
 EPISODE_STATUS_NAME = "cartpole/episode"
 START, END, ACK, PROGRESS = "start", "end", "ack", "progress"
-CONTROLLER, RECORDER = "controller", "recorder"  # the roles that acknowledge starts
+CONTROLLER, RECORDER, PERCEPTION = "controller", "recorder", "perception"  # the roles that acknowledge starts
 
 # Reliable, keep_last, volatile on both ends of every handshake topic (see
 # shared notes: a best-effort publisher and a reliable subscriber never connect).
@@ -116,10 +123,12 @@ def state_from_joint_states(msg) -> np.ndarray:
     return state
 
 
-def episode_event(kind: str, episode: int, stamp: int, **values) -> DiagnosticArray:
-    """A start/end/ack event as a DiagnosticArray; extra values are stored as strings."""
+def episode_event(kind: str, episode: int, stamp: int, frame_id: str = "", **values) -> DiagnosticArray:
+    """A start/end/ack event as a DiagnosticArray; `frame_id` is the sender's run
+    (run_identity.py); extra values are stored as strings."""
     msg = DiagnosticArray()
     to_stamp(msg.header.stamp, stamp)
+    msg.header.frame_id = frame_id
     kv = [KeyValue(key="episode", value=str(int(episode)))]
     kv += [KeyValue(key=k, value=str(v)) for k, v in values.items()]
     msg.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name=EPISODE_STATUS_NAME,

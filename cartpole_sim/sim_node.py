@@ -37,11 +37,13 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from . import protocol as proto
 from .camera import CameraConfig
+from .foreign_nodes import FOREIGN_NODES_EXIT, foreign_nodes, parse_expected
 from .handshake import EpisodeHandshake
 from .loop_stats import LoopStats, RunInfo, write_json
 from .model import POLE_MODELS, CartpoleParams, check_fixation
 from .process import run_node
 from .recorder_flow import RecorderFlow
+from .run_identity import RunIdentity
 from .simulation import REJECTED, Simulation
 from .stepping import FrameClock, LockstepWait, RealtimeSchedule
 from .watchdog import Timeouts, Watchdog
@@ -95,6 +97,7 @@ class SimNode(Node):
             "recorders": (0, P.INTEGER), "flow_window": (50, P.INTEGER),
             "joint_state_subscribers": (1, P.INTEGER), "depth_subscribers": (0, P.INTEGER),
             "color_subscribers": (0, P.INTEGER),
+            "run_id": ("", P.STRING), "graph_nodes": ("", P.STRING), "perception_nodes": (0, P.INTEGER),
         }
         for name, (default, kind) in declared.items():
             self.declare_parameter(name, default)
@@ -117,14 +120,22 @@ class SimNode(Node):
         self.progress_path = g("progress_path")  # {"episodes", "steps"} after every episode
         self.wait_for_controllers = g("wait_for_controllers")
         self.recorders = g("recorders")  # lockstep flow control: recorders whose progress we await
+        self.perception_nodes = g("perception_nodes")  # perception nodes whose start acks we await
         # the graph is assembled once this many nodes (perception or oracle, recorders) hear us
         self.joint_state_subscribers = g("joint_state_subscribers")
         self.image_subscribers = {"depth": g("depth_subscribers"), "rgb": g("color_subscribers")}
+        # the run's token in every frame id, and the check on what comes in (run_identity.py)
+        self.identity = RunIdentity(g("run_id"))
+        # the guarded names of the nodes the launcher started: more of them on the domain at
+        # start-up is another graph (foreign_nodes.py); empty: no check
+        self.graph_nodes = parse_expected(g("graph_nodes"))
+        self.foreign_nodes: dict[str, int] = {}
 
         self.clock = FrameClock(int(round(params.control_period_s * 1e9)))
         self.stats = LoopStats()
         self.handshake = EpisodeHandshake({proto.CONTROLLER: self.wait_for_controllers,
-                                           proto.RECORDER: self.recorders}, self.nodes_in_role)
+                                           proto.RECORDER: self.recorders,
+                                           proto.PERCEPTION: self.perception_nodes}, self.nodes_in_role)
         self.flow = RecorderFlow(self.recorders, g("flow_window"), proto.JOINT_STATES_TOPIC)
         self.lockstep = LockstepWait(g("lockstep_timeout_s")) if self.mode == "lockstep" else None
         self.realtime = RealtimeSchedule(self.clock.period_s) if self.mode == "realtime" else None
@@ -147,6 +158,8 @@ class SimNode(Node):
         self.sub_ack = self.create_subscription(DiagnosticArray, proto.EPISODE_ACK_TOPIC, self.on_ack,
                                                 proto.EPISODE_QOS)
         self.camera_info = camera_info_msg(camera)
+        self.camera_info.header.frame_id = self.identity.frame(proto.CAMERA_FRAME)
+        self.frame_id = self.identity.frame()
         self.done = False
         self.exit_code = 0
         self._last_warn = 0.0
@@ -166,6 +179,7 @@ class SimNode(Node):
         self.flow.count(proto.CLOCK_TOPIC)
         js = JointState()
         js.header.stamp = stamp
+        js.header.frame_id = self.frame_id
         js.name = [proto.CART_JOINT_NAME, proto.POLE_JOINT_NAME]
         js.position = [float(frame.state[0]), float(frame.state[2])]
         js.velocity = [float(frame.state[1]), float(frame.state[3])]
@@ -177,11 +191,13 @@ class SimNode(Node):
         if frame.depth is not None:
             m = image_msg(frame.depth, "32FC1")
             m.header.stamp = stamp
+            m.header.frame_id = self.camera_info.header.frame_id
             self.pub_depth.publish(m)
             self.flow.count(proto.DEPTH_TOPIC)
         if frame.rgb is not None:
             m = image_msg(frame.rgb, "rgb8")
             m.header.stamp = stamp
+            m.header.frame_id = self.camera_info.header.frame_id
             self.pub_color.publish(m)
             self.flow.count(proto.COLOR_TOPIC)
         now = time.monotonic()
@@ -204,11 +220,14 @@ class SimNode(Node):
     def publish_start(self) -> None:
         """(Re)publish the current episode's start; the watchdog repeats it until acknowledged,
         in case an event or an ack was published before both ends had matched."""
-        self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.clock.episode_start_ns))
+        self.pub_episode.publish(proto.episode_event(proto.START, self.sim.episode, self.clock.episode_start_ns,
+                                                     frame_id=self.frame_id))
         self.flow.count(proto.EPISODE_TOPIC)
         self.handshake.start_published(time.monotonic())
 
     def on_ack(self, msg: DiagnosticArray) -> None:
+        if not self.identity.admit(msg.header.frame_id, proto.EPISODE_ACK_TOPIC):
+            return  # another run's (run_identity.py): counted, never a handshake
         event = proto.parse_episode_event(msg)
         if event is None or event["kind"] not in (proto.ACK, proto.PROGRESS):
             self.handshake.reject("malformed")
@@ -233,9 +252,13 @@ class SimNode(Node):
 
     def nodes_in_role(self, role: str) -> list[str]:
         """Names of the nodes in the graph in `role`: a controller publishes /cartpole/force,
-        a recorder subscribes to it."""
-        infos = (self.get_publishers_info_by_topic(proto.FORCE_TOPIC) if role == proto.CONTROLLER
-                 else self.get_subscriptions_info_by_topic(proto.FORCE_TOPIC))
+        a recorder subscribes to it, a perception node publishes /cartpole/fixation."""
+        if role == proto.PERCEPTION:
+            infos = self.get_publishers_info_by_topic(proto.FIXATION_TOPIC)
+        elif role == proto.CONTROLLER:
+            infos = self.get_publishers_info_by_topic(proto.FORCE_TOPIC)
+        else:
+            infos = self.get_subscriptions_info_by_topic(proto.FORCE_TOPIC)
         return [i.node_name for i in infos]
 
     def first_frame_after_acks(self) -> None:
@@ -250,7 +273,7 @@ class SimNode(Node):
         steps = self.sim.steps
         self.stats.episode_ended(time.monotonic(), self.sim.episode, steps, reason)
         self.pub_episode.publish(proto.episode_event(
-            proto.END, self.sim.episode, self.clock.now_ns, reason=reason, steps=steps,
+            proto.END, self.sim.episode, self.clock.now_ns, frame_id=self.frame_id, reason=reason, steps=steps,
             state=",".join(f"{v:.6g}" for v in self.sim.state)))
         self.flow.count(proto.EPISODE_TOPIC)
         self.get_logger().info(f"episode {self.sim.episode}: {steps} steps ({reason})")
@@ -277,6 +300,8 @@ class SimNode(Node):
         """Accept a force only for the frame it answers: in lockstep the frame awaiting its
         force, in realtime the current frame, once. Any other stamp is counted by kind, past
         (`stale_forces`) or future (`future_forces`), and changes nothing the sim accepts next."""
+        if not self.identity.admit(msg.header.frame_id, proto.FORCE_TOPIC):
+            return  # another run's force: counted, never applied
         stamp = proto.stamp_ns(msg.header.stamp)
         if self.done or self.flow.draining:
             return
@@ -322,7 +347,7 @@ class SimNode(Node):
     # ---- what the watchdog asks (WatchdogActions) ------------------------------------------
     def graph_ready(self) -> bool:
         # matched (not just discovered) readers: every controller and recorder hears the start
-        handshakers = self.wait_for_controllers + self.recorders
+        handshakers = self.wait_for_controllers + self.recorders + self.perception_nodes
         return (self.count_publishers(proto.FORCE_TOPIC) >= self.wait_for_controllers
                 and self.pub_episode.get_subscription_count() >= handshakers
                 and self.sub_ack.get_publisher_count() >= handshakers
@@ -331,6 +356,15 @@ class SimNode(Node):
                         for k, p in (("depth", self.pub_depth), ("rgb", self.pub_color)) if p is not None))
 
     def start_episodes(self) -> None:
+        if self.graph_nodes:
+            self.foreign_nodes = foreign_nodes(self.get_node_names(), self.graph_nodes)
+        if self.foreign_nodes:
+            self.get_logger().error(
+                f"another graph is on this ROS domain: more nodes named {self.foreign_nodes} than "
+                f"this graph started; refusing to start (exit code {FOREIGN_NODES_EXIT})")
+            self.exit_code = FOREIGN_NODES_EXIT
+            self.finish()
+            return
         self.get_logger().info("controller found; starting episodes")
         self.start_episode()
 
@@ -345,8 +379,8 @@ class SimNode(Node):
 
     def go_on_unacked(self, timeout_s: float) -> None:
         self.get_logger().warning(
-            f"episode {self.sim.episode}: of {self.wait_for_controllers} controller(s) and "
-            f"{self.recorders} recorder(s) only {sorted(self.handshake.acks)} acknowledged the start "
+            f"episode {self.sim.episode}: of {self.wait_for_controllers} controller(s), "
+            f"{self.recorders} recorder(s) and {self.perception_nodes} perception node(s) only {sorted(self.handshake.acks)} acknowledged the start "
             f"within {timeout_s} s; going on")
         self.first_frame_after_acks()
 
@@ -372,9 +406,14 @@ class SimNode(Node):
     # ---- summary ---------------------------------------------------------------------------
     def summary(self) -> dict:
         c = self.sim.counters
-        return self.stats.summary(time.monotonic(), self.run_info, self.clock.steps, c.forces_clamped,
-                                  c.forces_rejected, self.handshake.rejected, self.flow.published,
-                                  self.flow.missing())
+        out = self.stats.summary(time.monotonic(), self.run_info, self.clock.steps, c.forces_clamped,
+                                 c.forces_rejected, self.handshake.rejected, self.flow.published,
+                                 self.flow.missing())
+        out["run_id"] = self.identity.run_id
+        out["foreign"] = dict(self.identity.foreign)  # messages of other runs, by topic
+        if self.foreign_nodes:
+            out["foreign_nodes"] = self.foreign_nodes
+        return out
 
     def on_exit(self) -> None:
         if not self.done:  # interrupted: still say what was run

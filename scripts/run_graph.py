@@ -2,8 +2,9 @@
 """Run the cartpole graph as separate processes and print its result.
 
 Starts the sim node, the perception node (when the controller reads /cartpole/fixation) and
-a controller node, each its own OS process on its own ROS_DOMAIN_ID with discovery kept on
-this host; waits for the episodes; stops every process. The last stdout line is one JSON
+a controller node, each its own OS process, on a ROS_DOMAIN_ID no other graph on this host
+holds (a free one unless --domain-id; printed with the line that shows the graph from another
+terminal), discovery kept on this host; waits for the episodes; stops every process. The last stdout line is one JSON
 object: episodes, mean_reward, success_rate, steps, steps_per_s, wall_s and the sim's counters.
 Interrupted (SIGINT, SIGTERM), it stops every node and still prints that line for the episodes
 finished, with "interrupted": true, then exits 130 (SIGINT) or 143 (SIGTERM).
@@ -13,6 +14,11 @@ ws://localhost:8765 (--live-port): open Foxglove, Open connection > Foxglove Web
 and import the layout cartpole_sim/foxglove_layout.json. The sim never waits for it; a slow or
 absent client only loses messages. The JSON line then holds "live" (what it received, forwarded
 and throttled, what DDS dropped before it, clients). A port in use exits 2 before any node starts.
+
+Two at once (two terminals) never meet: each takes its own domain. A --domain-id another live
+graph holds exits 3 at once, naming the holder and a free id; so does a domain on which the
+sim finds another graph's nodes at start-up (one started by hand, or by another user).
+Messages of another run are never acted on: the JSON line counts them in "foreign_total".
 
 Examples:
   python scripts/run_graph.py --controller lqr --episodes 5
@@ -29,7 +35,8 @@ import os
 import sys
 
 from cartpole_sim.cells import SENSORS
-from cartpole_sim.graph import (CONTROLLERS, GraphError, GraphInterrupted, GraphSpec,
+from cartpole_sim.domains import introspect_hint
+from cartpole_sim.graph import (CONTROLLERS, DomainInUse, GraphError, GraphInterrupted, GraphSpec,
                                 raise_on_signals, run_graph)
 from cartpole_sim.live_view import PortInUse, check_port_free
 from cartpole_sim.model import POLE_MODELS
@@ -49,7 +56,11 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--seed", type=int, default=0, help="seed of the initial states")
     ap.add_argument("--domain-id", type=int, default=None,
-                    help="ROS_DOMAIN_ID for the graph (default: $ROS_DOMAIN_ID or 0)")
+                    help="ROS_DOMAIN_ID for the graph, 0-101 (default: a free one, printed); one another "
+                         "graph on this host holds exits 3")
+    ap.add_argument("--shared-domain", action="store_true",
+                    help="with --domain-id: join it even if another graph is there (no lock, no check "
+                         "for its nodes); the run's id still keeps the graphs' messages apart")
     ap.add_argument("--timeout", type=float, default=None,
                     help="give up after this many seconds of wall time (default: none)")
     ap.add_argument("--bag", default=None, metavar="DIR",
@@ -86,12 +97,13 @@ def main(argv=None) -> int:
         ap.error(f"--live-port must be in [1, 65535], got {a.live_port}")
     if not a.live_image_rate >= 0:
         ap.error(f"--live-image-rate must be >= 0, got {a.live_image_rate}")
-    domain = a.domain_id if a.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
-    if not 0 <= domain <= 232:
-        ap.error("--domain-id must be in [0, 232]")
+    if a.domain_id is not None and not 0 <= a.domain_id <= 101:
+        ap.error(f"--domain-id must be in [0, 101] (the ids ROS 2 documents as safe on Linux), got {a.domain_id}")
+    if a.shared_domain and a.domain_id is None:
+        ap.error("--shared-domain needs --domain-id")
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
-                     domain_id=domain, rt_priority=a.rt_priority, bag=a.bag,
+                     domain_id=a.domain_id, shared_domain=a.shared_domain, rt_priority=a.rt_priority, bag=a.bag,
                      images=a.images, bag_chunk_size=a.bag_chunk_size, live=a.live,
                      live_port=a.live_port, live_image_rate_hz=a.live_image_rate,
                      controller_params={"method": a.hinf_method} if a.hinf_method else {})
@@ -104,8 +116,15 @@ def main(argv=None) -> int:
             print(f"run_graph: {e}", file=sys.stderr)
             return 2
     raise_on_signals()
+
+    def announce(domain_id: int, run_id: str) -> None:
+        print(f"run_graph: ROS domain {domain_id}, run {run_id}; to see it from another terminal: "
+              f"{introspect_hint(domain_id)}", file=sys.stderr, flush=True)
     try:
-        result = run_graph(spec, timeout_s=a.timeout, log=None if a.quiet else sys.stderr)
+        result = run_graph(spec, timeout_s=a.timeout, log=None if a.quiet else sys.stderr, announce=announce)
+    except DomainInUse as e:
+        print(f"run_graph: {e}", file=sys.stderr)
+        return 3
     except GraphError as e:
         print(f"run_graph: {e}", file=sys.stderr)
         return 1

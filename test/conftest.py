@@ -1,25 +1,32 @@
-import itertools
-import os
+import random
 
 import pytest
 
-
-# ROS 2 documents domain ids 0-101 as safe on Linux (higher ones can collide with ephemeral
-# ports); the graphs of a test run are sequential, so ids are reused in a cycle.
-_start = 1 + os.getpid() % 50
-_domains = itertools.cycle(list(range(_start, 102)) + list(range(1, _start)))
+from cartpole_sim import domains
 
 
 @pytest.fixture
 def domain_id():
-    """A ROS_DOMAIN_ID of its own for each graph a test starts."""
-    return next(_domains)
+    """A ROS_DOMAIN_ID held for the test (domains.py), so no other graph on the host, of this
+    test run or another, lands on it; a run_graph of the test on it takes a nested lease."""
+    with domains.acquire(run_id="pytest") as lease:
+        yield lease.domain_id
 
 
 @pytest.fixture(scope="module")
 def domain_id_module():
-    """A ROS_DOMAIN_ID for a graph a module-scoped fixture starts."""
-    return next(_domains)
+    """A ROS_DOMAIN_ID held for a module-scoped fixture's graph."""
+    with domains.acquire(run_id="pytest") as lease:
+        yield lease.domain_id
+
+
+@pytest.fixture
+def spare_domain_id():
+    """A ROS_DOMAIN_ID free now but not held: for a launcher the test starts as a process of its
+    own (scripts/run_graph.py --domain-id), which takes the id itself."""
+    free = [i for i in domains.POOL if domains.is_free(i)]
+    assert free, "every ROS domain id of the pool is held"
+    return random.choice(free)
 
 
 def pytest_configure(config):

@@ -5,8 +5,10 @@ that episode claiming to be the controller node `intruder` (a node that publishe
 an ack for episode + 1000 from `intruder`, a recorder progress from `intruder`, an ack without
 an episode index, and a DiagnosticArray that is no episode event. With ``--as-controller`` it
 also holds a /cartpole/force publisher (it never publishes on it), so the sim sees it as a
-controller, and sends only acks for episode + 1000 and episode - 1 instead. On SIGTERM it
-prints one JSON line: what it sent, by the kind the sim should count it as.
+controller, and sends only acks for episode + 1000 and episode - 1 instead. Everything it sends
+carries the run id given with ``--run-id RUN`` (the graph's, so the sim's handshake checks, not
+its run check, must catch it). On SIGTERM it prints one JSON line: what it sent, by the kind
+the sim should count it as.
 """
 import json
 import sys
@@ -20,9 +22,10 @@ from cartpole_sim.process import run_node
 
 
 class Forger(Node):
-    def __init__(self, as_controller: bool) -> None:
+    def __init__(self, as_controller: bool, run_id: str) -> None:
         super().__init__("intruder")
         self.as_controller = as_controller
+        self.frame_id = run_id
         self.pub = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.HANDSHAKE_QOS)
         if as_controller:
             self.force = self.create_publisher(WrenchStamped, proto.FORCE_TOPIC, proto.HANDSHAKE_QOS)
@@ -31,7 +34,7 @@ class Forger(Node):
         self.sent = {"malformed": 0, "unknown_node": 0, "other_episode": 0, "duplicate": 0}
 
     def ack(self, episode: int, kind: str, **values) -> None:
-        self.pub.publish(proto.episode_event(proto.ACK, episode, 0, **values))
+        self.pub.publish(proto.episode_event(proto.ACK, episode, 0, frame_id=self.frame_id, **values))
         self.sent[kind] += 1
 
     def on_episode(self, msg: DiagnosticArray) -> None:
@@ -49,14 +52,17 @@ class Forger(Node):
             return
         self.ack(ep, "unknown_node", role=proto.CONTROLLER, node="intruder")
         self.ack(ep + 1000, "unknown_node", role=proto.CONTROLLER, node="intruder")
-        self.pub.publish(proto.episode_event(proto.PROGRESS, 0, 0, role=proto.RECORDER, node="intruder",
+        self.pub.publish(proto.episode_event(proto.PROGRESS, 0, 0, frame_id=self.frame_id, role=proto.RECORDER,
+                                             node="intruder",
                                              counts=json.dumps({proto.JOINT_STATES_TOPIC: 0})))
         self.sent["unknown_node"] += 1
-        bad = proto.episode_event(proto.ACK, ep, 0, role=proto.CONTROLLER, node="intruder")
+        bad = proto.episode_event(proto.ACK, ep, 0, frame_id=self.frame_id, role=proto.CONTROLLER, node="intruder")
         bad.status[0].values = [v for v in bad.status[0].values if v.key != "episode"]
         self.pub.publish(bad)
         self.sent["malformed"] += 1
-        self.pub.publish(DiagnosticArray(status=[DiagnosticStatus(name="something/else", message="ack")]))
+        other = DiagnosticArray(status=[DiagnosticStatus(name="something/else", message="ack")])
+        other.header.frame_id = self.frame_id
+        self.pub.publish(other)
         self.sent["malformed"] += 1
 
     def on_exit(self) -> None:
@@ -64,6 +70,12 @@ class Forger(Node):
 
 
 if __name__ == "__main__":
-    as_controller = "--as-controller" in sys.argv
-    sys.exit(run_node("forge_handshakes", lambda: Forger(as_controller),
-                      [a for a in sys.argv if a != "--as-controller"]))
+    argv = list(sys.argv)
+    as_controller = "--as-controller" in argv
+    argv = [a for a in argv if a != "--as-controller"]
+    run_id = ""
+    if "--run-id" in argv:
+        i = argv.index("--run-id")
+        run_id = argv[i + 1]
+        del argv[i:i + 2]
+    sys.exit(run_node("forge_handshakes", lambda: Forger(as_controller, run_id), argv))

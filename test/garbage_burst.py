@@ -8,6 +8,8 @@ H-infinity true-z graph subscribes to, then wait for SIGTERM and print what was 
 - /cartpole/episode (the controller): DiagnosticArrays that are no valid episode event;
 - /cartpole/joint_states (perception): joint states with missing or unknown joints.
 Each publisher waits until it is matched before the burst, so every message can arrive.
+Every message carries the run id given as the first argument (none without: then every one is
+another run's, and the graph's run check must drop it).
 """
 import json
 import sys
@@ -27,6 +29,7 @@ def main() -> int:
 
     from cartpole_sim import protocol as proto
 
+    frame_id = sys.argv[1] if len(sys.argv) > 1 else ""
     rng = np.random.default_rng(11)
     rclpy.init()
     node = rclpy.create_node("garbage_burst")
@@ -74,6 +77,7 @@ def main() -> int:
             stamp(msg.header)
         else:
             msg = bad_event()
+        msg.header.frame_id = frame_id
         pubs[kind].publish(msg)
         sent[kind] += 1
         time.sleep(max(0.0, t0 + (i + 1) / len(order) - time.monotonic()))  # 1,000 in 1 s

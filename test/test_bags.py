@@ -153,9 +153,9 @@ def stamps_ns(msgs):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_recorder_stopped_by_signal_closes_the_bag(tmp_path, domain_id, sig):
+def test_recorder_stopped_by_signal_closes_the_bag(tmp_path, spare_domain_id, sig):
     bag = str(tmp_path / "stopped")
-    graph, recorder = graph_with_recorder(domain_id, bag)
+    graph, recorder = graph_with_recorder(spare_domain_id, bag)
     time.sleep(8)
     os.kill(recorder, sig)
     _, err = graph.communicate(timeout=60)
@@ -171,9 +171,9 @@ def test_recorder_stopped_by_signal_closes_the_bag(tmp_path, domain_id, sig):
     assert info["message_count"] == sum(len(m) for m in msgs.values())
 
 
-def test_sigkilled_recorder_leaves_readable_chunks_and_repair_rebuilds(tmp_path, domain_id):
+def test_sigkilled_recorder_leaves_readable_chunks_and_repair_rebuilds(tmp_path, spare_domain_id):
     bag = str(tmp_path / "killed")
-    graph, recorder = graph_with_recorder(domain_id, bag, chunk_size=16 * 1024)
+    graph, recorder = graph_with_recorder(spare_domain_id, bag, chunk_size=16 * 1024)
     time.sleep(8)
     os.kill(recorder, signal.SIGKILL)
     graph.communicate(timeout=60)

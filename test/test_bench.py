@@ -52,10 +52,10 @@ def test_memory_growth_is_from_warm_up_to_near_the_end():
     assert r["perception"]["growth_percent"] == pytest.approx(100 * (85 / 9) / 100, rel=1e-6)
 
 
-def test_a_small_run_writes_the_report_and_the_json_line(tmp_path, domain_id):
+def test_a_small_run_writes_the_report_and_the_json_line(tmp_path, spare_domain_id):
     p = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "bench.py"), "--sensors", "true",
                         "--controllers", "hinf", "--episodes", "1", "--stage-calls", "10", "--realtime-steps", "0",
-                        "--memory-steps", "0", "--domain-id", str(domain_id), "--out", str(tmp_path), "--json"],
+                        "--memory-steps", "0", "--domain-id", str(spare_domain_id), "--out", str(tmp_path), "--json"],
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     line = json.loads(p.stdout.strip().splitlines()[-1])

@@ -2,7 +2,9 @@
 
 Each test runs the lockstep H-infinity loop on true z at l0 = 1.0 with a fault, and checks that
 the run finishes with every episode, that the sim counts exactly what was sent, and that the
-episodes' rewards equal those of the same seeded run without the fault.
+episodes' rewards equal those of the same seeded run without the fault. The forgers carry the
+graph's run id (RUN_ID), so the checks behind the run check are what catches them; the same
+garbage without it is another run's, dropped by the run check alone.
 """
 import json
 import os
@@ -16,12 +18,13 @@ import pytest
 from cartpole_sim.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-EPISODES = 12  # long enough (about 6 s of lockstep) for a helper's 1 s burst to land inside the run
+EPISODES = 30  # long enough (about 5 s of lockstep at 3,000 steps/s) for a helper's 1 s burst to land inside the run
+RUN_ID = "run_faults"
 
 
 def spec(domain_id):
     return GraphSpec(controller="hinf", sensor="true", fixation=1.0, episodes=EPISODES, seed=7,
-                     domain_id=domain_id)
+                     domain_id=domain_id, run_id=RUN_ID)
 
 
 @pytest.fixture(scope="module")
@@ -52,16 +55,18 @@ def run_beside(domain_id, argv):
 
 @pytest.mark.parametrize("as_controller", [False, True])
 def test_forged_handshakes_are_counted_and_change_nothing(domain_id, clean_rewards, as_controller):
-    argv = [os.path.join(ROOT, "test", "forge_handshakes.py")] + (["--as-controller"] if as_controller else [])
+    argv = [os.path.join(ROOT, "test", "forge_handshakes.py"), "--run-id", RUN_ID] + (
+        ["--as-controller"] if as_controller else [])
     r, sent = run_beside(domain_id, argv)
     assert [x["steps"] for x in r["results"]] == clean_rewards
     assert sum(sent.values()) > 0, "the forger sent nothing: it never matched the sim"
     assert r["handshakes_rejected"] == sent
     assert r["unacked_starts"] == 0 and r["controller_stats"]["reset_races"] == 0
+    assert r["foreign_total"] == 0
 
 
 def test_a_burst_of_garbage_on_every_topic_is_counted_and_changes_nothing(domain_id, clean_rewards):
-    r, out = run_beside(domain_id, [os.path.join(ROOT, "test", "garbage_burst.py")])
+    r, out = run_beside(domain_id, [os.path.join(ROOT, "test", "garbage_burst.py"), RUN_ID])
     assert out["burst_end"] < r["ended"] - 0.5, "the run ended before the burst was over; lengthen it"
     sent = out["sent"]
     assert [x["steps"] for x in r["results"]] == clean_rewards
@@ -71,6 +76,27 @@ def test_a_burst_of_garbage_on_every_topic_is_counted_and_changes_nothing(domain
     assert c["measurements_rejected"] + c["dropped_before_start"] == sent["fixation"]
     assert c["events_rejected"] == sent["episode"] and c["reset_races"] == 0
     assert r["perception_stats"]["rejected_joint_states"] == sent["joint_states"]
+    assert r["foreign_total"] == 0
+
+
+def test_another_runs_messages_are_counted_and_never_applied(domain_id, clean_rewards):
+    """The same burst without the run id (as another graph on the domain, or a tool, would
+    send): every message is counted as another run's by the node it reached, by topic, and
+    none reaches the checks behind (no stale forces, no rejected handshakes or measurements)."""
+    r, out = run_beside(domain_id, [os.path.join(ROOT, "test", "garbage_burst.py")])
+    assert out["burst_end"] < r["ended"] - 0.5, "the run ended before the burst was over; lengthen it"
+    sent = out["sent"]
+    assert [x["steps"] for x in r["results"]] == clean_rewards
+    f = r["foreign_messages"]
+    assert f["sim"] == {"/cartpole/force": sent["force"], "/cartpole/episode_ack": sent["ack"]}
+    assert f["controller"] == {"/cartpole/fixation": sent["fixation"], "/cartpole/episode": sent["episode"]}
+    # perception reads the episode events too (for its start acks)
+    assert f["perception"] == {"/cartpole/joint_states": sent["joint_states"], "/cartpole/episode": sent["episode"]}
+    assert r["foreign_total"] == sum(sent.values()) + sent["episode"]
+    assert r["stale_forces"] + r["future_forces"] == 0 and sum(r["handshakes_rejected"].values()) == 0
+    c = r["controller_stats"]
+    assert c["measurements_rejected"] == c["events_rejected"] == 0
+    assert r["perception_stats"]["rejected_joint_states"] == 0
 
 
 # The stop outlasts the sim's default ack_timeout_s (2 s) plus two lockstep_timeout_s (1 s):

@@ -43,7 +43,7 @@ def test_reset_protocol_over_many_short_episodes_is_deterministic(domain_id):
     a = run_graph(spec, timeout_s=120)
     assert a["episodes"] == 15 and 20 < a["mean_reward"] < 120 and a["success_rate"] == 0.0
     assert_clean_protocol(a)
-    spec.domain_id += 50
+    spec.domain_id = None  # a free one
     b = run_graph(spec, timeout_s=120)
     assert a["results"] == b["results"]  # lockstep with a fixed seed is deterministic
 
@@ -165,8 +165,8 @@ def start_long_run(domain_id):
     raise AssertionError("run_graph did not start its nodes")
 
 
-def test_run_graph_stops_everything_when_a_node_dies(domain_id):
-    p, kids = start_long_run(domain_id)
+def test_run_graph_stops_everything_when_a_node_dies(spare_domain_id):
+    p, kids = start_long_run(spare_domain_id)
     time.sleep(4)  # let it run
     controller = next(k for k in kids if "lqr_node" in cmdline(k))
     os.kill(controller, signal.SIGKILL)
@@ -178,10 +178,10 @@ def test_run_graph_stops_everything_when_a_node_dies(domain_id):
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_run_graph_interrupted_stops_everything_and_keeps_its_result(domain_id, sig, code):
+def test_run_graph_interrupted_stops_everything_and_keeps_its_result(spare_domain_id, sig, code):
     """Ctrl-C or SIGTERM: every node stops, and the last stdout line still gives the episodes
     finished before the signal, marked interrupted."""
-    p, kids = start_long_run(domain_id)
+    p, kids = start_long_run(spare_domain_id)
     time.sleep(6)
     p.send_signal(sig)
     try:
@@ -197,14 +197,16 @@ def test_run_graph_interrupted_stops_everything_and_keeps_its_result(domain_id, 
     assert not any(alive(k) for k in kids)
 
 
-def test_run_graph_prints_json_last(domain_id):
-    p = subprocess.run([sys.executable, RUN_GRAPH, "--controller", "lqr", "--episodes", "1",
-                        "--domain-id", str(domain_id), "--quiet"],
+def test_run_graph_prints_json_last():
+    p = subprocess.run([sys.executable, RUN_GRAPH, "--controller", "lqr", "--episodes", "1", "--quiet"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     result = json.loads(p.stdout.strip().splitlines()[-1])
-    for key in ("episodes", "mean_reward", "success_rate", "steps", "steps_per_s", "wall_s"):
+    for key in ("episodes", "mean_reward", "success_rate", "steps", "steps_per_s", "wall_s",
+                "domain_id", "run_id", "foreign_total"):
         assert key in result
+    # without --domain-id: a free id, printed with the line that shows the graph from elsewhere
+    assert f"ROS_DOMAIN_ID={result['domain_id']} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ros2 topic list" in p.stderr
     assert result["episodes"] == 1 and result["mean_reward"] == 500.0
 
 
@@ -243,10 +245,15 @@ def test_controller_node_without_its_file_fails_at_start_with_the_command(node, 
     assert missing in p.stderr and made_by in p.stderr, p.stderr
 
 
-def test_a_sigkilled_launcher_leaves_scratch_files_the_next_run_removes(domain_id):
+def test_a_sigkilled_launcher_leaves_scratch_files_the_next_run_removes_and_frees_its_domain(spare_domain_id):
     """run_graph keeps its scratch files in graph.WORK_ROOT/<pid>_*; SIGKILL of the launcher
-    leaves them (its nodes still stop: PR_SET_PDEATHSIG), and the next run removes them."""
+    leaves them (its nodes still stop: PR_SET_PDEATHSIG), and the next run removes them. Its
+    domain id is free again once its nodes are gone (the kernel drops the lock)."""
+    from cartpole_sim import domains
+
+    domain_id = spare_domain_id
     p, kids = start_long_run(domain_id)
+    assert not domains.is_free(domain_id)  # held by the launcher and its nodes
     mine = [d for d in os.listdir(graph.WORK_ROOT) if d.startswith(f"{p.pid}_")]
     assert len(mine) == 1
     p.kill()
@@ -256,7 +263,9 @@ def test_a_sigkilled_launcher_leaves_scratch_files_the_next_run_removes(domain_i
         time.sleep(0.2)
     assert not any(alive(k) for k in kids), [(k, cmdline(k)) for k in kids if alive(k)]
     assert os.path.isdir(os.path.join(graph.WORK_ROOT, mine[0]))  # left behind by the kill
-    run_graph(GraphSpec(controller="lqr", episodes=1, domain_id=domain_id), timeout_s=120)
+    assert domains.is_free(domain_id)  # not leaked
+    r = run_graph(GraphSpec(controller="lqr", episodes=1, domain_id=domain_id), timeout_s=120)
+    assert r["domain_id"] == domain_id
     assert not os.path.exists(os.path.join(graph.WORK_ROOT, mine[0]))
 
 

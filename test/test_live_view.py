@@ -343,23 +343,23 @@ def busy_port():
     s.close()
 
 
-def test_a_port_in_use_fails_at_start_with_a_clear_message(busy_port, domain_id, tmp_path):
+def test_a_port_in_use_fails_at_start_with_a_clear_message(busy_port, spare_domain_id, tmp_path):
     with pytest.raises(lv.PortInUse, match=f"port {busy_port} is in use"):
         lv.check_port_free(busy_port)
     lv.check_port_free(0)
     t0 = time.monotonic()
     p = subprocess.run([sys.executable, RUN_GRAPH, "--live", "--live-port", str(busy_port), "--episodes", "1",
-                        "--domain-id", str(domain_id)], capture_output=True, text=True, timeout=60)
+                        "--domain-id", str(spare_domain_id)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and f"port {busy_port} is in use" in p.stderr and "--live-port" in p.stderr
     assert time.monotonic() - t0 < 20 and not p.stdout  # no node was started
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(spare_domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     p = subprocess.run([sys.executable, "-m", "cartpole_sim.live_view_node", "--ros-args", "-p",
                         f"port:={busy_port}"], capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
     assert p.returncode == 2 and f"port {busy_port} is in use" in p.stderr
     # and run_graph() (the sweeps' way in) raises before starting anything
     from cartpole_sim.graph import GraphError
     with pytest.raises(GraphError, match="in use"):
-        run_graph(GraphSpec(live=True, live_port=busy_port, domain_id=domain_id), timeout_s=30)
+        run_graph(GraphSpec(live=True, live_port=busy_port, domain_id=spare_domain_id), timeout_s=30)
 
 
 def test_run_graph_refuses_live_options_without_live():

@@ -46,7 +46,7 @@ def test_requirements_pin_every_dependency_exactly():
         assert name in names, name
 
 
-def test_a_non_editable_install_runs_a_graph_and_a_report_outside_the_source_tree(tmp_path, domain_id):
+def test_a_non_editable_install_runs_a_graph_and_a_report_outside_the_source_tree(tmp_path):
     """`pip install .` into a target directory, then, from a directory outside the checkout and
     with the target first on the path, one sweep cell (an H-infinity graph episode through the
     nodes, its controller and the paper's table read as package data) and its report."""
@@ -63,7 +63,7 @@ assert hinf.CONTROLLER_DIR.startswith({str(target)!r}), hinf.CONTROLLER_DIR
 rep = run_and_report(grid([1.0], ["true"], ["hinf"], [0], 2), "out", "bags", "installed", workers=1)
 print(json.dumps(rep["cells"]))
 """
-    env = {**os.environ, "PYTHONPATH": str(target), "ROS_DOMAIN_ID": str(domain_id)}
+    env = {**os.environ, "PYTHONPATH": str(target)}  # the cell takes a free domain
     p = subprocess.run([sys.executable, "-c", code], cwd=work, env=env, capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]

@@ -2,7 +2,9 @@
 
 Parameters: ``bag`` (the bag directory to create), ``topics`` (default: every topic of the
 graph, protocol.TOPIC_TYPES), ``chunk_size`` (bytes), ``compression`` (none | zstd | lz4),
-``ready_timeout_s``. It takes part in the reset protocol: it acknowledges each episode start
+``ready_timeout_s``, ``run_id`` (run_graph sets it: only messages of that run are recorded,
+the others counted; run_identity.py), ``stats_path`` (counts written there at exit, JSON).
+It takes part in the reset protocol: it acknowledges each episode start
 on /cartpole/episode_ack, the first one only once every recorded topic has a publisher (or
 ``ready_timeout_s`` has passed), so a sim told to expect its ack never publishes a frame
 before the recorder can hear it; every 10 frames it reports its progress, which a lockstep
@@ -27,6 +29,7 @@ from rclpy.serialization import deserialize_message
 
 from .. import protocol as proto
 from ..process import run_node
+from ..run_identity import ClockGate, RunIdentity, clock_stamp, header_of
 from .msgdefs import split_type
 from .writer import INFINITE, BagWriter, qos_dict
 
@@ -70,6 +73,10 @@ class RecorderNode(Node):
         self.declare_parameter("chunk_size", 1 << 20)
         self.declare_parameter("compression", "none")
         self.declare_parameter("ready_timeout_s", 30.0)
+        self.declare_parameter("run_id", "")
+        self.declare_parameter("stats_path", "")
+        self.identity = RunIdentity(self.get_parameter("run_id").value)
+        self.clock_gate = ClockGate(self.identity, proto.CLOCK_TOPIC)
         bag = self.get_parameter("bag").value
         if not bag:
             raise ValueError("parameter bag (the bag directory to create) is required")
@@ -100,11 +107,36 @@ class RecorderNode(Node):
 
     def _callback(self, topic):
         def on_message(data: bytes, info: dict) -> None:
+            if not self.of_this_run(topic or proto.EPISODE_TOPIC, data, info):
+                return
             if topic is not None:
                 self.record(topic, data, info)
             if topic in (None, proto.EPISODE_TOPIC):
                 self.on_episode(data)
         return on_message
+
+    def of_this_run(self, topic: str, data: bytes, info: dict) -> bool:
+        """Whether to take a message: every message of this run, none of another (counted). A
+        clock is held until the run's joint state of its stamp shows it is the run's."""
+        if not self.identity.run_id:
+            return True
+        try:
+            if topic == proto.CLOCK_TOPIC:
+                held = self.clock_gate.clock(clock_stamp(data), (data, info))
+                if held is not None:
+                    self.record(topic, *held)
+                return False  # recorded now or on its joint state's arrival, not by the caller
+            stamp, frame_id = header_of(data)
+        except ValueError:
+            self.identity.count(topic)  # not even a header: nobody's
+            return False
+        if not self.identity.admit(frame_id, topic):
+            return False
+        if topic == proto.JOINT_STATES_TOPIC and proto.CLOCK_TOPIC in self.subs:
+            held = self.clock_gate.joint_state(stamp)
+            if held is not None:
+                self.record(proto.CLOCK_TOPIC, *held)
+        return True
 
     def record(self, topic: str, data: bytes, info: dict) -> None:
         if topic not in self.writer.topics:
@@ -128,7 +160,7 @@ class RecorderNode(Node):
             return
         self.reported_total = total
         self.pub_ack.publish(proto.episode_event(
-            proto.PROGRESS, 0, 0, node=self.get_name(), role=proto.RECORDER,
+            proto.PROGRESS, 0, 0, frame_id=self.identity.frame(), node=self.get_name(), role=proto.RECORDER,
             counts=json.dumps(self.writer.counts)))
 
     def on_episode(self, data: bytes) -> None:
@@ -153,8 +185,8 @@ class RecorderNode(Node):
         if self.pending_start is not None:
             episode, stamp = self.pending_start
             self.pending_start = None
-            self.pub_ack.publish(proto.episode_event(proto.ACK, episode, stamp, node=self.get_name(),
-                                                     role=proto.RECORDER))
+            self.pub_ack.publish(proto.episode_event(proto.ACK, episode, stamp, frame_id=self.identity.frame(),
+                                                     node=self.get_name(), role=proto.RECORDER))
 
     def drain(self, executor, quiet_s: float = 0.3, limit_s: float = 10.0) -> None:
         """Keep taking messages until none has come for quiet_s (at most limit_s)."""
@@ -169,6 +201,10 @@ class RecorderNode(Node):
                 last, t_last = n, time.monotonic()
 
     def on_exit(self) -> None:
+        stats_path = self.get_parameter("stats_path").value
+        if stats_path:
+            with open(stats_path, "w") as f:
+                json.dump({"recorded": self.writer.counts, "foreign": self.identity.foreign}, f)
         path = self.writer.close()
         counts = ", ".join(f"{t}: {n}" for t, n in self.writer.counts.items())
         print(f"cartpole_recorder: closed {path} ({counts})", file=sys.stderr)
