@@ -57,7 +57,7 @@ class BenchSpec:
     memory_steps: int = 100_000  # 0 skips (e)
     memory_sensor: str = "depth"
     seed: int = 0
-    domain_id: int = 61
+    domain_id: int | None = None  # None: a free one for each graph (domains.py)
 
     def __post_init__(self) -> None:
         if self.episodes < 1 or self.stage_calls < 10 or self.realtime_steps < 0 or self.memory_steps < 0:
@@ -92,7 +92,7 @@ def make_controller(name: str, sensor: str, fixation_m: float, sac_path: str) ->
     return shipped_controller("hinf", sensor, fixation_m) if name == "hinf" else SacController.load(sac_path)
 
 
-def graph_cell(name: str, sensor: str, fixation_m: float, episodes: int, seed: int, domain_id: int,
+def graph_cell(name: str, sensor: str, fixation_m: float, episodes: int, seed: int, domain_id: int | None,
                sac_path: str) -> dict:
     """(a) one cell through the ROS graph, lockstep: steps, steps_per_s, mean_reward,
     latency_ms, lockstep_timeouts and profile_ms (step_profile)."""

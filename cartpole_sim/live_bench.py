@@ -51,7 +51,7 @@ class LiveBenchSpec:
     runs: int = 3  # of each kind, interleaved
     client: str = "depth"  # a key of CLIENT_TOPICS
     live_image_rate_hz: float = 30.0  # the live view's image rate cap (0: all)
-    domain_id: int = 0
+    domain_id: int | None = None  # None: a free one (domains.py)
     timeout_s: float = 900.0  # per run
 
     def __post_init__(self) -> None:

@@ -1,8 +1,8 @@
 """Evaluation sweeps: a grid of cells, each run through the ROS graph, recorded, scored from its bag.
 
 A cell is (fixation l0, sensor, controller, seed, pole model). ``run_cell`` starts the cell's graph in
-lockstep on its own ROS_DOMAIN_ID (discovery kept on this host, so parallel cells do not hear
-each other), records it to ``<bag root>/<cell>/`` and scores it from that bag's episode events:
+lockstep on a ROS_DOMAIN_ID no other graph on the host holds (graph.py, domains.py: parallel
+cells, two sweeps at once and a graph in another terminal never hear each other), records it to ``<bag root>/<cell>/`` and scores it from that bag's episode events:
 mean reward (steps survived), success rate (reached 500 steps), reward percentiles 25/50/75,
 steps/s. A ``result_store.ResultStore`` (``sweep_store``) appends each finished cell to ``STORE/cells.jsonl`` at once, so an
 interrupted sweep loses no finished cell and a rerun resumes with the cells that are missing.
@@ -10,7 +10,13 @@ Each record carries its ``provenance`` (``provenance``: a hash of the package's 
 every shipped file the cell's graph loads); a rerun skips a cell only if a record of the same
 provenance is stored, so a changed controller, model or code runs the cell again.
 Backends: ``local`` (a process pool) and ``ray`` (one Ray task per cell); both call
-``run_cell``.
+``run_cell``, so each node of a Ray cluster takes its cells' domains from its own host's locks.
+
+A cell whose nodes dropped any message of another run (run_graph's
+``foreign_total``; none is ever applied, but its timing was shared) is invalid: run_cell runs it
+again on a fresh domain, up to MAX_ATTEMPTS times, and keeps the invalid attempts in the record
+(``invalid_attempts``); a record still invalid after them (``valid``: false) is stored, shown, and
+run again by the next sweep.
 """
 from __future__ import annotations
 
@@ -27,12 +33,11 @@ from .bags.reader import BagReader
 from .cells import DEFAULT_POLE_MODEL, cell_name
 from .result_store import ResultStore, file_digest, source_digest
 from .episode import score
+from .domains import POOL
 from .graph import GraphSpec, run_graph
 
 BACKENDS = ("local", "ray")
-# ROS_DOMAIN_IDs 1..101 for the cells of a sweep: ROS 2 documents 0-101 as safe on Linux (higher
-# ids can collide with ephemeral ports); 0 is left to interactive use.
-DOMAIN_BASE, DOMAIN_SPAN = 1, 101
+MAX_ATTEMPTS = 3  # runs of a cell whose nodes heard another run's messages, before it stays invalid
 
 
 @dataclass(frozen=True)
@@ -96,26 +101,47 @@ def rewards_from_bag(bag_dir: str) -> list[int]:
     return [ev["steps"] for _, ev in sorted(events.items()) if ev.get("steps") is not None]
 
 
-def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False,
+def until_valid(run, attempts: int = MAX_ATTEMPTS) -> tuple[dict, list[dict]]:
+    """Call run() (a graph run's summary) until its nodes dropped no message of another run
+    (``foreign_total`` 0), at most `attempts` times; returns (the last summary, what the
+    invalid runs before it were: domain, run id, counts by node and topic, mean reward)."""
+    invalid = []
+    for _ in range(attempts):
+        summary = run()
+        if not summary.get("foreign_total"):
+            break
+        if len(invalid) < attempts - 1:
+            invalid.append({k: summary.get(k) for k in ("domain_id", "run_id", "foreign_total",
+                                                        "foreign_messages", "mean_reward")})
+    return summary, invalid
+
+
+def run_cell(cell: Cell, bag_root: str, domain_id: int | None = None, bag_images: bool = False,
              timeout_s: float | None = None, progress_path: str | None = None,
              cell_provenance: dict | None = None) -> dict:
     """Run one cell through the graph, record it, and score it from its bag.
 
-    The bag goes to BAG_ROOT/<cell.key>/ (an unfinished one from an interrupted run is
-    replaced). Camera images are recorded only with bag_images (a 100-episode image cell is
-    several hundred MB; the images are reproducible from the recorded states and seed).
-    Raises RuntimeError if the bag's episodes disagree with the sim's own count.
+    The graph runs on `domain_id`, or (None) on a free one. The bag goes to BAG_ROOT/<cell.key>/
+    (an unfinished one from an interrupted run is replaced). Camera images are recorded only
+    with bag_images (a 100-episode image cell is several hundred MB; the images are
+    reproducible from the recorded states and seed). A run whose nodes heard another run's
+    messages is run again (until_valid). Raises RuntimeError if the bag's episodes disagree
+    with the sim's own count.
     """
     bag = os.path.join(bag_root, cell.key)
-    if os.path.exists(bag):
-        shutil.rmtree(bag)
-    os.makedirs(os.path.dirname(bag), exist_ok=True)
     spec = GraphSpec(controller=cell.controller, sensor=cell.sensor, fixation=cell.fixation,
                      pole_model=cell.pole_model, episodes=cell.episodes, seed=cell.seed, domain_id=domain_id, bag=bag,
                      bag_images=bag_images,
                      sim_params={"progress_path": progress_path} if progress_path else {})
+
+    def run() -> dict:
+        if os.path.exists(bag):
+            shutil.rmtree(bag)
+        os.makedirs(os.path.dirname(bag), exist_ok=True)
+        return run_graph(spec, timeout_s=timeout_s)
+
     t0 = time.monotonic()
-    summary = run_graph(spec, timeout_s=timeout_s)
+    summary, invalid = until_valid(run)
     rewards = rewards_from_bag(bag)
     sim_rewards = [r["steps"] for r in summary.get("results", [])]
     if rewards != sim_rewards:
@@ -123,7 +149,9 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int, bag_images: bool = False
                            f"{sim_rewards[:5]}... ({len(rewards)} vs {len(sim_rewards)})")
     return {**asdict(cell), "key": cell.key, **score(rewards), "rewards": rewards,
             "steps": summary["steps"], "steps_per_s": summary["steps_per_s"],
-            "wall_s": time.monotonic() - t0, "domain_id": domain_id,
+            "wall_s": time.monotonic() - t0, "domain_id": summary["domain_id"], "run_id": summary["run_id"],
+            "valid": not summary["foreign_total"], "foreign_messages": summary["foreign_messages"],
+            "invalid_attempts": invalid,
             "lockstep_timeouts": summary.get("lockstep_timeouts", 0),
             "stale_forces": summary.get("stale_forces", 0),
             "future_forces": summary.get("future_forces", 0),
@@ -149,9 +177,10 @@ def read_progress(path: str) -> int:
 
 
 def cells_to_run(cells: list[Cell], done: dict[str, dict], current: dict[str, dict]) -> list[tuple[int, Cell]]:
-    """(grid index, cell) of the cells with no stored record of their current provenance."""
+    """(grid index, cell) of the cells with no valid stored record of their current provenance."""
     return [(i, c) for i, c in enumerate(cells)
-            if c.key not in done or done[c.key].get("provenance") != current[c.key]]
+            if c.key not in done or done[c.key].get("provenance") != current[c.key]
+            or not done[c.key].get("valid", True)]
 
 
 def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: int | None = None,
@@ -174,12 +203,12 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
     current = {c.key: provenance(c, code) for c in cells}
     todo = cells_to_run(cells, done, current)
     workers = max(1, workers or os.cpu_count() or 1)
-    if workers > DOMAIN_SPAN:
-        raise ValueError(f"{workers} parallel cells need more ROS_DOMAIN_IDs than the {DOMAIN_SPAN} "
-                         f"of {DOMAIN_BASE}..{DOMAIN_BASE + DOMAIN_SPAN - 1}; use at most {DOMAIN_SPAN} workers")
+    if workers > len(POOL):
+        raise ValueError(f"{workers} parallel cells need more ROS_DOMAIN_IDs than the {len(POOL)} "
+                         f"of {POOL.start}..{POOL.stop - 1}; use at most {len(POOL)} workers")
     bag_root = os.path.abspath(bag_root or os.path.join(out_dir, "bags"))
-    args = [(c, bag_root, DOMAIN_BASE + i % DOMAIN_SPAN, bag_images, timeout_s, _progress_file(c),
-             current[c.key]) for i, c in todo]
+    # domain None: each cell's graph takes a free id when it starts (domains.py)
+    args = [(c, bag_root, None, bag_images, timeout_s, _progress_file(c), current[c.key]) for _, c in todo]
     for _, c in todo:
         done.pop(c.key, None)  # a record of other code or inputs is replaced, not returned
 

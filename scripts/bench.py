@@ -55,7 +55,8 @@ def main(argv=None) -> int:
     ap.add_argument("--memory-steps", type=int, default=100_000, help="0 skips (e)")
     ap.add_argument("--memory-sensor", choices=SENSORS, default="depth")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--domain-id", type=int, default=61)
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID of the graphs (default: a free one for each; one another graph holds fails)")
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "bench"))
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)

@@ -41,7 +41,8 @@ def main(argv=None) -> int:
                          "recorded to OUT/<sensor>_l0_<l0>_rod/")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=os.path.join(ROOT, "bags", "sysid"))
-    ap.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID of the graphs (default: a free one for each; one another graph holds fails)")
     a = ap.parse_args(argv)
     if a.episodes < 1 or a.part_episodes < 1:
         ap.error("--episodes and --part-episodes must be >= 1")

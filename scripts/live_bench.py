@@ -40,7 +40,8 @@ def main(argv=None) -> int:
     ap.add_argument("--client", choices=sorted(CLIENT_TOPICS), default="depth",
                     help="what the connected client subscribes to (default depth: the depth images)")
     ap.add_argument("--live-image-rate", type=float, default=30.0, help="the live view's image rate cap (0: all)")
-    ap.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID of the graph (default: a free one; one another graph holds fails)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per run")
     ap.add_argument("--json", action="store_true", help="print the result as one JSON line last")
     a = ap.parse_args(argv)

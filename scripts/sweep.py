@@ -49,15 +49,20 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS))
-    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS))
-    ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=["sac", "hinf"])
+    ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS), metavar="L0",
+                    help="fixation heights l0 in m, each in (0, 1] (default: the paper's 1.0 0.9 0.8 0.7)")
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS),
+                    help="what the controller sees: true z, or the CNN's estimate from a depth or RGB image")
+    ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=["sac", "hinf"],
+                    help="the controllers of each cell (default: the paper's two)")
     ap.add_argument("--pole-models", nargs="+", choices=POLE_MODELS, default=["point_mass"],
                     help="the plants (uniform_rod: the paper's PyBullet pole)")
     ap.add_argument("--episodes", type=int, default=100, help="episodes per cell and seed (paper: 100)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds of the initial states")
-    ap.add_argument("--out", default=os.path.join(ROOT, "reports", "sweep"), metavar="DIR")
-    ap.add_argument("--backend", choices=BACKENDS, default="local")
+    ap.add_argument("--out", default=os.path.join(ROOT, "reports", "sweep"), metavar="DIR",
+                    help="where the report goes (table.md, results.json, figures; default reports/sweep)")
+    ap.add_argument("--backend", choices=BACKENDS, default="local",
+                    help="local: cells as process groups on this host; ray: cells as Ray tasks")
     ap.add_argument("--address", default=None, help="ray: a cluster address ('auto' joins a running one)")
     ap.add_argument("--workers", type=int, default=None, help="local: cells at once (default: CPUs)")
     ap.add_argument("--bags", default=None, metavar="DIR",

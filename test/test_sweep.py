@@ -153,12 +153,30 @@ def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_p
     done[cells[1].key] = {"provenance": {**current[cells[1].key], "inputs": {**inputs, "depth_l0_1.00.pt": "x"}}}
     assert cells_to_run(cells, done, current) == [(1, cells[1])]  # a retrained CNN reruns the cell
     assert cells_to_run(cells, {c.key: {} for c in cells}, current) == [(0, cells[0]), (1, cells[1])]
+    done[cells[1].key] = {"provenance": current[cells[1].key], "valid": False}  # heard another run
+    assert cells_to_run(cells, done, current) == [(1, cells[1])]
+
+
+def test_a_run_that_heard_another_runs_messages_is_invalid_and_run_again():
+    from cartpole_sim.sweep import MAX_ATTEMPTS, until_valid
+
+    runs = iter([{"foreign_total": 4, "domain_id": 7, "run_id": "run_a", "mean_reward": 500.0,
+                  "foreign_messages": {"sim": {"/cartpole/force": 4}}},
+                 {"foreign_total": 0, "domain_id": 9, "run_id": "run_b"}])
+    summary, invalid = until_valid(lambda: next(runs))
+    assert summary["run_id"] == "run_b"
+    assert invalid == [{"domain_id": 7, "run_id": "run_a", "foreign_total": 4,
+                        "foreign_messages": {"sim": {"/cartpole/force": 4}}, "mean_reward": 500.0}]
+    calls = []
+    summary, invalid = until_valid(lambda: calls.append(1) or {"foreign_total": 1})
+    assert len(calls) == MAX_ATTEMPTS and summary["foreign_total"] == 1  # stays invalid: stored so
+    assert len(invalid) == MAX_ATTEMPTS - 1
 
 
 def test_more_parallel_cells_than_safe_domain_ids_are_refused(tmp_path):
-    from cartpole_sim.sweep import DOMAIN_BASE, DOMAIN_SPAN
+    from cartpole_sim.domains import POOL
 
-    assert DOMAIN_BASE >= 0 and DOMAIN_BASE + DOMAIN_SPAN - 1 <= 101  # ROS 2's safe range on Linux
+    assert POOL.start >= 0 and POOL.stop - 1 <= 101  # ROS 2's safe range on Linux
     with pytest.raises(ValueError, match="ROS_DOMAIN_IDs"):
-        run_sweep(_cells(), str(tmp_path), workers=DOMAIN_SPAN + 1)
+        run_sweep(_cells(), str(tmp_path), workers=len(POOL) + 1)
     assert not (tmp_path / "cells.jsonl").exists()

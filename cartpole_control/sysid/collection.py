@@ -35,7 +35,7 @@ def part_complete(path: str, episodes: int) -> bool:
 
 
 def collect_cell(out: str, sensor: str, fixation: float, episodes: int, part_episodes: int,
-                 seed: int, domain_id: int, bar, pole_model: str = "point_mass", command: str = "") -> dict:
+                 seed: int, domain_id: int | None, bar, pole_model: str = "point_mass", command: str = "") -> dict:
     """Record the cell's missing parts (``bar``: a tqdm bar advanced by episodes, finished
     parts included); returns {fixation, sensor, pole_model, episodes, dir, new_steps,
     steps_per_s}. Raises GraphError if a graph fails."""
