@@ -46,15 +46,18 @@ class FaultyNode(ControllerNode):
         c = self.controller
         if c.episode == 1 and c.frame == 0:
             odd = WrenchStamped()
+            odd.header.frame_id = self.frame_id  # of this run: the sim's stamp checks, not its run check, must catch it
             proto.to_stamp(odd.header.stamp, 123)  # no frame ever has this stamp
             odd.wrench.force.x = 10.0
             self.pub.publish(odd)
             future = WrenchStamped()
+            future.header.frame_id = self.frame_id
             future.header.stamp.sec = 2_000_000_000  # no frame will have this stamp for 63 years
             future.wrench.force.x = -10.0
             self.pub.publish(future)
         if c.episode == 1 and c.frame == 2:
             stale = WrenchStamped()
+            stale.header.frame_id = self.frame_id
             proto.to_stamp(stale.header.stamp, proto.stamp_ns(msg.header.stamp) - 20_000_000)
             stale.wrench.force.x = 10.0
             self.pub.publish(stale)

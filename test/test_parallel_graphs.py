@@ -8,6 +8,7 @@ force applied, a frame lost or a step taken without a force all change them.
 """
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -33,7 +34,8 @@ def fingerprint(r):
     return r["episodes"], r["mean_reward"], r["steps"]
 
 
-RUNS = {"short_1": (1, 20), "short_2": (2, 20), "long": (3, 1200)}  # long: about 13 s of stepping alone
+RUNS = {"short_1": (1, 20), "short_2": (2, 20)}
+LONG_SEED = 3  # the run that shares its domain until it is interrupted
 
 
 @pytest.fixture(scope="module")
@@ -93,11 +95,13 @@ def test_an_explicit_domain_another_graph_holds_fails_at_once_naming_the_holder(
 def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_without_mixing(
         spare_domain_id, alone):
     """The long run joins a domain without its lock (--shared-domain: as a graph started by
-    hand, or by another user, would be there). A graph started there normally finds its nodes
-    and refuses; one told to share it runs beside it. Both that run get exactly their rewards
-    alone: each counts the other's messages and acts on none."""
+    hand, or by another user, would be there) and runs until it is interrupted, so it is
+    still there whatever the load. A graph started there normally finds its nodes and
+    refuses; one told to share it runs beside it. Both that run get exactly their rewards
+    alone (the long one: as many episodes of its seed, run alone afterwards): each counts
+    the other's messages and acts on none."""
     domain = str(spare_domain_id)
-    long = subprocess.Popen(excitation(*RUNS["long"], "--domain-id", domain, "--shared-domain"),
+    long = subprocess.Popen(excitation(LONG_SEED, 100_000, "--domain-id", domain, "--shared-domain"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         wait_for_announce(long)
@@ -108,16 +112,22 @@ def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_wit
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         out_r, err_r = refused.communicate(timeout=120)
         out_s, err_s = shared.communicate(timeout=300)
-        out_l, err_l = long.communicate(timeout=300)
+        assert long.poll() is None, "the long run ended before the others were done"
+        long.send_signal(signal.SIGINT)
+        out_l, err_l = long.communicate(timeout=60)
     finally:
         long.kill()
     assert refused.returncode == 3, err_r[-2000:]
     assert f"ROS domain {domain} already has nodes of another graph" in err_r and "cartpole_sim" in err_r
-    assert shared.returncode == 0 and long.returncode == 0, (err_s[-2000:], err_l[-2000:])
+    assert shared.returncode == 0 and long.returncode == 130, (err_s[-2000:], err_l[-2000:])
     r_shared, r_long = result(out_s), result(out_l)
-    assert r_long["steps"] > 0 and r_shared["domain_id"] == r_long["domain_id"] == spare_domain_id
+    assert r_long["interrupted"] and r_shared["domain_id"] == r_long["domain_id"] == spare_domain_id
     assert fingerprint(r_shared) == fingerprint(alone["short_2"])
-    assert fingerprint(r_long) == fingerprint(alone["long"])
+    assert r_long["episodes"] >= 20  # it stepped all the while the others ran
+    p = subprocess.run(excitation(LONG_SEED, r_long["episodes"]), capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    alone_long = result(p.stdout)  # "steps" of the interrupted run count its unfinished episode
+    assert (r_long["episodes"], r_long["mean_reward"]) == (alone_long["episodes"], alone_long["mean_reward"])
     for r in (r_shared, r_long):
         assert r["foreign_total"] > 0  # they did meet
         assert r["lockstep_timeouts"] == 0 and r["stale_forces"] == 0 and r["future_forces"] == 0
