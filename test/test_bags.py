@@ -152,7 +152,7 @@ def stamps_ns(msgs):
     return np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [pytest.param(signal.SIGINT, marks=pytest.mark.slow), signal.SIGTERM])
 def test_recorder_stopped_by_signal_closes_the_bag(tmp_path, spare_domain_id, sig):
     bag = str(tmp_path / "stopped")
     graph, recorder = graph_with_recorder(spare_domain_id, bag)

@@ -53,7 +53,7 @@ def run_beside(domain_id, argv):
     return r, json.loads(out.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("as_controller", [False, True])
+@pytest.mark.parametrize("as_controller", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_forged_handshakes_are_counted_and_change_nothing(domain_id, clean_rewards, as_controller):
     argv = [os.path.join(ROOT, "test", "forge_handshakes.py"), "--run-id", RUN_ID] + (
         ["--as-controller"] if as_controller else [])
@@ -106,7 +106,7 @@ def test_another_runs_messages_are_counted_and_never_applied(domain_id, clean_re
 STALL_S = 2.0 + 2 * 1.0
 
 
-@pytest.mark.parametrize("node", ["perception", "controller"])
+@pytest.mark.parametrize("node", ["perception", pytest.param("controller", marks=pytest.mark.slow)])
 def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node, tmp_path):
     """SIGSTOP perception or the controller for STALL_S mid-run (once the first episode has
     ended, however long the start-up took on a loaded machine), then SIGCONT: the lockstep sim
