@@ -32,15 +32,18 @@ from .sysid.trajectories import Trajectory, take_budget
 
 
 def identify(trajs: list[Trajectory], method: str, fixation_m: float, samples: int | None,
-             seed: int) -> LinearModel:
-    """Fit `method` on a random budget of `samples` samples (all when None), seeded."""
+             seed: int, arxhk_variant: str = arxhk.VARIANTS[0]) -> LinearModel:
+    """Fit `method` on a random budget of `samples` samples (all when None), seeded;
+    `arxhk_variant` is the ARXHK route (sysid/arxhk.py: "okid" or "appendix_b")."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if arxhk_variant not in arxhk.VARIANTS:
+        raise ValueError(f"ARXHK variant must be one of {arxhk.VARIANTS}, got {arxhk_variant!r}")
     data = trajs if samples is None else take_budget(trajs, samples, np.random.default_rng(seed))
     if method == "fullstate":
         model = fullstate.fit(data, fixation_m)
     elif method == "arxhk":
-        model = arxhk.fit(data)
+        model = arxhk.fit(data, variant=arxhk_variant)
     else:
         model = n4sid.fit(data)
     model.provenance.update({"dataset_seed": int(seed), "budget": samples, "fixation_m": float(fixation_m)})

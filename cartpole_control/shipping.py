@@ -43,15 +43,16 @@ def pick_median(runs: Sequence[tuple]) -> tuple | None:
 
 def ship_cell(root: str, sensor: str, fixation_m: float, method: str, samples: int, datasets: int, epsilon: float,
               seed: int, out_dir: str, command: str, episodes: int, nu: float = 1.0, data_sensor: str | None = None,
-              params: CartpoleParams = CartpoleParams()) -> tuple[str, dict]:
+              params: CartpoleParams = CartpoleParams(), arxhk_variant: str = "okid") -> tuple[str, dict]:
     """Ship the median-score controller of one cell and method; (path, record).
-    data_sensor: identify on that sensor's bags instead of the cell's own (the record says so)."""
+    data_sensor: identify on that sensor's bags instead of the cell's own (the record says so);
+    arxhk_variant: the ARXHK route (sysid/arxhk.py), recorded with the model."""
     data_sensor, pole = data_sensor or sensor, params.pole_model
     cell = load_cell(root, data_sensor, fixation_m, pole)
     budget = min(samples, cell.samples)
     runs = []
     for k in range(datasets):
-        model = identify(cell.trajs, method, fixation_m, budget, seed + k)
+        model = identify(cell.trajs, method, fixation_m, budget, seed + k, arxhk_variant)
         d, rec = design_or_none(model, epsilon, fixation_m, nu, params)
         if d is None:
             runs.append((-1.0, k, None, None, model))
@@ -94,6 +95,7 @@ class SynthesisPlan:
     data_sensor: str | None = None
     pole_model: str = DEFAULT_POLE_MODEL
     seed: int = 0
+    arxhk_variant: str = "okid"
     bags_root: str = SYSID_ROOT
     out: str = CONTROLLER_DIR
     command: str = "python scripts/synthesize.py"
@@ -141,7 +143,8 @@ def synthesize_cells(plan: SynthesisPlan) -> list[dict]:
         for f in plan.fixations:
             for method in plan.methods:
                 path, rec = ship_cell(plan.bags_root, sensor, f, method, plan.samples, plan.datasets, eps, plan.seed,
-                                      plan.out, plan.command, plan.eval_episodes, nu, plan.data_sensor, plan.params)
+                                      plan.out, plan.command, plan.eval_episodes, nu, plan.data_sensor, plan.params,
+                                      plan.arxhk_variant)
                 print(f"{method:9s} {sensor:5s} l0={f:.2f}{PLANT_SUFFIX[plan.pole_model]} eps={eps:g} nu={nu:g}: "
                       f"gamma {rec['gamma']:.1f}  ||T|| {rec['hinf_T']:.3f} (bound {rec['bound']:.3f})  reward "
                       f"{rec['score']['mean_reward']:.0f} (datasets' median {rec['mean_reward_quartiles'][1]:.0f})"

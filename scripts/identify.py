@@ -2,13 +2,14 @@
 """Identify linear models of the cartpole from recorded bags (paper Sec. 3.2, Appendix B).
 
 Methods: fullstate (least squares for (A, B) from the full state, C = [1, 0, l0, 0]), arxhk
-(ARX p = 10, Ho-Kalman n = 4) and n4sid (CVA weighting, horizon 10). Each dataset is a random
-set of whole trajectories holding exactly --samples samples (paper budgets: 100, 1,000,
-5,000, 10,000, 15,000, 20,000), drawn with seed --seed + dataset index. Models are written as
-JSON to OUT/<method>_<sensor-or-bag>_l0_<l0>_s<samples>_d<k>.json with their provenance; the
-poles and zeros are printed beside the analytic ones of the ZOH linearization of --pole-model
-(default: the plant the bags' cell names, <sensor>_l0_<l0>_rod for the uniform rod). The last
-stdout line is a JSON list of the models.
+(ARX p = 10, Ho-Kalman n = 4; --arxhk-variant okid or appendix_b) and n4sid (CVA weighting,
+horizon 10). Each dataset is a random set of whole trajectories holding exactly --samples
+samples (paper budgets: 100, 1,000, 5,000, 10,000, 15,000, 20,000), drawn with seed --seed +
+dataset index. Models are written as JSON to
+OUT/<method>_<sensor-or-bag>_l0_<l0>_s<samples>_d<k>.json (method arxhk-appendix_b for that
+variant) with their provenance; the poles and zeros are printed beside the analytic ones of
+the ZOH linearization of --pole-model (default: the plant the bags' cell names,
+<sensor>_l0_<l0>_rod for the uniform rod). The last stdout line is a JSON list of the models.
 
 Example:
   python scripts/identify.py --bags bags/sysid/true_l0_1.00 --fixation 1.0 --method arxhk --samples 20000
@@ -25,6 +26,7 @@ import numpy as np
 
 from cartpole_control.design import METHODS, identify
 from cartpole_control.limits import poles_and_zeros
+from cartpole_control.sysid.arxhk import VARIANTS
 from cartpole_control.sysid.trajectories import from_bags, total_samples
 from cartpole_sim.cells import cell_name, parse_cell_name
 from cartpole_sim.model import POLE_MODELS, CartpoleParams
@@ -57,6 +59,9 @@ def main(argv=None) -> int:
     ap.add_argument("--pole-model", choices=POLE_MODELS, default=None,
                     help="the plant of the analytic poles and zeros (default: the one the bags' cell names)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--arxhk-variant", choices=VARIANTS, default=VARIANTS[0],
+                    help="ARXHK's route (cartpole_control/sysid/arxhk.py): okid, the plant's Markov "
+                         "parameters, or appendix_b, the paper's appendix as written (default: %(default)s)")
     ap.add_argument("--out", default=os.path.join(ROOT, "data", "sysid_models"))
     a = ap.parse_args(argv)
     if any(s < 1 for s in a.samples) or a.datasets < 1:
@@ -80,10 +85,11 @@ def main(argv=None) -> int:
         if samples > have:
             ap.error(f"--samples {samples} exceeds the {have} samples recorded")
         for k in range(a.datasets):
-            m = identify(trajs, a.method, a.fixation, samples, a.seed + k)
+            m = identify(trajs, a.method, a.fixation, samples, a.seed + k, a.arxhk_variant)
             m.provenance["bags"] = [os.path.relpath(b, ROOT) for b in a.bags]
             m.provenance["pole_model"] = pole
-            path = os.path.join(a.out, f"{a.method}_{tag}_s{samples}_d{k}.json")
+            name = a.method if a.method != "arxhk" or a.arxhk_variant == VARIANTS[0] else f"arxhk-{a.arxhk_variant}"
+            path = os.path.join(a.out, f"{name}_{tag}_s{samples}_d{k}.json")
             m.save(path)
             print(f"{a.method} {samples:>6} samples d{k}: poles {fmt(m.poles())} | zeros {fmt(m.zeros())}",
                   file=sys.stderr)

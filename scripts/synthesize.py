@@ -37,6 +37,7 @@ from cartpole_control.cell_data import SYSID_ROOT, MissingData
 from cartpole_control.design import METHODS
 from cartpole_control.hinf import CONTROLLER_DIR
 from cartpole_control.shipping import SynthesisPlan, synthesize_cells
+from cartpole_control.sysid.arxhk import VARIANTS
 from cartpole_control.weight_selection import EPSILON_GRID, NOISE_WEIGHT_GRID
 from cartpole_sim.cells import SENSORS, add_cell_arguments
 from cartpole_sim.model import POLE_MODELS
@@ -63,6 +64,9 @@ def main(argv=None) -> int:
                          "(<sensor>_l0_<l0>_rod), checks, scores and shipped names (..._rod.json); "
                          "epsilon.json keys its choice as <sensor>_rod")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--arxhk-variant", choices=VARIANTS, default=VARIANTS[0],
+                    help="ARXHK's route (cartpole_control/sysid/arxhk.py): okid, the plant's Markov "
+                         "parameters, or appendix_b, the paper's appendix as written (default: %(default)s)")
     ap.add_argument("--bags-root", default=SYSID_ROOT)
     ap.add_argument("--out", default=CONTROLLER_DIR)
     a = ap.parse_args(argv)
@@ -84,7 +88,7 @@ def main(argv=None) -> int:
     command = " ".join(["python", "scripts/synthesize.py"] + (argv if argv is not None else sys.argv[1:]))
     plan = SynthesisPlan(a.fixations, a.sensors, a.methods, a.samples, a.datasets, a.epsilon, a.noise_weight,
                          a.epsilon_grid, a.noise_weight_grid, a.eval_episodes, a.data_sensor, a.pole_model, a.seed,
-                         a.bags_root, a.out, command)
+                         a.arxhk_variant, a.bags_root, a.out, command)
     try:
         results = synthesize_cells(plan)
     except MissingData as e:

@@ -1,37 +1,57 @@
-"""ARXHK (paper Appendix B): ARX least squares of order p, then Ho-Kalman to order n.
+"""ARXHK (paper Sec. 3.2, Appendix B): ARX least squares of order p, then Ho-Kalman to order n.
 
-1. ARX. Over all trajectories, least squares for the strictly causal predictor
+Two variants, chosen by name (``fit(..., variant=...)``, ``VARIANTS``). Both start from the
+same ARX fit and differ in what Ho-Kalman is applied to.
 
-       z_t = sum_{k=1..p} g_z[k] z_{t-k} + g_u[k] u_{t-k}.
+1. ARX (both). Over all trajectories, least squares for the strictly causal predictor
 
-2. Markov parameters. Read as an observer x+ = (A - LC) x + B u + L z, z = C x, the ARX
-   coefficients are the observer's Markov parameters. The plant's own Markov parameters
-   h_k = C A^(k-1) B follow from them by the OKID recursion (Juang, Phan, Horta and Longman
-   1993): h_k = g_u[k] + sum_{j=1..min(k-1, p)} g_z[j] h_{k-j}, that is, the impulse
-   response of the ARX transfer function g_u(q) / (1 - g_z(q)).
-3. Ho-Kalman. The Hankel matrix H[i, j] = h_{i+j+1} (i < K/2, j <= K/2, K Markov
-   parameters, default 100) equals O Ctr, with
-   O = [C; CA; ...] and Ctr = [B, AB, ...]. A rank-n SVD H ~ (U S^1/2)(S^1/2 V') gives both
-   up to a similarity: C is the first row of O, B the first column of Ctr, and A solves
-   O[:-1] A = O[1:] by least squares.
+       z_t = sum_{k=1..p} g_z[k] z_{t-k} + g_u[k] u_{t-k},
 
-Where this differs from the appendix, and why. The appendix applies Ho-Kalman to the
-observer's Markov parameters (with a Hankel matrix zero-padded on the assumption
-C Atilde^p ~ 0). With noise-free z, as on the true-z cells, an ARX of order 10 over-fits a
-4-state plant: the least-squares solution is not unique, the observer it picks need not be of
-order 4, and on generated data that route put the identified poles 0.4 away from the true
-ones (measured). Every exact ARX solution has the same input-output map, so the plant's
-Markov parameters are unique and their Hankel matrix has rank 4; Ho-Kalman on them is exact
-on noise-free data and is the standard OKID/ERA route on noisy data.
+   optionally with a ridge penalty ``ridge * ||g||^2`` (0 in the paper).
 
-Horizon. An ARX of order 10 on 4 states carries 6 extra poles that nearly cancel with its
-zeros; on the sim's data they sit at |q| ~ 0.9, so in a 20-parameter Hankel matrix they weigh
-as much as the plant's own modes (identified poles off by 0.2, measured on l0 = 1.0 bags).
-With K = 100 parameters they have decayed (0.9^50 ~ 0.005) while the plant's unstable and
-integrating modes have not, and Ho-Kalman returns the ARX model's dominant poles.
+"appendix_b": the appendix as written (and as the paper's sysid.py runs it).
 
-Scaling. One step of force moves z by about 1e-5 m per N, so the fit runs on u / std(u) and
-z / std(z) and B and C are scaled back afterwards (a change of units, not of the model).
+2. The ARX coefficients are the Markov parameters of an observer of the plant,
+   x+ = Atilde x + B u + L z, z = C x with Atilde = A - L C, assumed stable:
+
+       M_k = C Atilde^(k-1) [B  L] = [g_u[k], g_z[k]],   k = 1..p.
+
+   (The appendix's regressor lists z before u and its Hankel blocks put B before L; the blocks
+   are read by their meaning, [B L], as the paper's code does.)
+3. The zero-padded block Hankel matrix, p block rows by p block columns (p x 2p): block (i, j)
+   (1-based) is M_{p+i-j} for j >= i and 0 below the diagonal, where the power of Atilde is p
+   or more and C Atilde^p [B L] ~ 0 is assumed:
+
+       H = [ M_p  M_{p-1} ... M_1 ;  0  M_p ... M_2 ;  ... ;  0 ... 0  M_p ]
+         ~ O Ctr,  O = [C; C Atilde; ...; C Atilde^(p-1)],
+                   Ctr = [Atilde^(p-1) [B L], ..., Atilde [B L], [B L]].
+
+4. Ho-Kalman: a rank-n SVD H ~ (U S^1/2)(S^1/2 V') =: O~ Ctr~; C = O~(1, :), [B L] = the last
+   block column of Ctr~, Atilde solves O~(1:p-1, :) Atilde = O~(2:p, :) by least squares, and
+   A = Atilde + L C.
+
+"okid": the plant's Markov parameters instead of the observer's.
+
+2'. Every ARX solution with the same input-output map has the same plant Markov parameters
+    h_k = C A^(k-1) B, the impulse response of g_u(q) / (1 - g_z(q)) (the OKID recursion of
+    Juang, Phan, Horta and Longman 1993): h_k = g_u[k] + sum_{j=1..min(k-1, p)} g_z[j] h_{k-j}.
+3'. Ho-Kalman on their Hankel matrix H[i, j] = h_{i+j+1} (i < K/2, j <= K/2, K = ``markov``
+    parameters, default 100): C the first row of O, B the first column of Ctr, A from the shift.
+
+Why two. With noise-free z an ARX of order 10 over-fits a 4-state plant: the least-squares
+solution is not unique and the observer it picks (minimum norm) need not have C Atilde^p ~ 0,
+which the appendix's zero padding assumes; the plant Markov parameters are the same for every
+exact solution, so "okid" is exact there. With K = 100 the 6 extra, nearly cancelling ARX poles
+(|q| ~ 0.9 on the sim's data) have decayed in the Hankel matrix (0.9^50 ~ 0.005). What each
+variant gives on the sim's data, one change at a time: reports/control/arxhk_study.md.
+
+Scaling. One step of force moves z by about 1e-5 m per N. With ``scale=True`` the fit runs on
+u / std(u) and z / std(z) and B, C (and L) are scaled back afterwards; for "okid" that is a
+change of units only, for "appendix_b" it changes which directions the rank-n truncation keeps
+(the Hankel matrix mixes B and L columns) and the realization's state coordinates. The paper's
+code fits raw z [m] and u [N] (``scale=False``).
+
+Units: A is one step of dt_s; B [m/N per state unit], C [m per state unit], L [1].
 """
 from __future__ import annotations
 
@@ -41,11 +61,15 @@ from .linear_model import LinearModel
 from .trajectories import Trajectory, total_samples
 
 DEFAULT_P, DEFAULT_N = 10, 4  # paper Sec. 3.2
-DEFAULT_MARKOV = 100  # Markov parameters in the Hankel matrix (see "Horizon")
+DEFAULT_MARKOV = 100  # okid: Markov parameters in the Hankel matrix (see "Why two")
+VARIANTS = ("okid", "appendix_b")  # the first is the default
 
 
-def fit_arx(trajs: list[Trajectory], p: int = DEFAULT_P) -> tuple[np.ndarray, np.ndarray]:
-    """ARX coefficients (g_z, g_u), each (p,): g[k-1] multiplies the value k steps back."""
+def fit_arx(trajs: list[Trajectory], p: int = DEFAULT_P, ridge: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """ARX coefficients (g_z, g_u), each (p,): g[k-1] multiplies the value k steps back.
+    ridge >= 0 adds ridge * ||g||^2 to the least-squares cost."""
+    if ridge < 0:
+        raise ValueError(f"ridge must be >= 0, got {ridge!r}")
     rows, targets = [], []
     for t in trajs:
         z, u = t.z, t.u
@@ -58,7 +82,11 @@ def fit_arx(trajs: list[Trajectory], p: int = DEFAULT_P) -> tuple[np.ndarray, np
     if len(rows) < 2 * p:
         raise ValueError(f"ARX of order {p} needs at least {2 * p} regression rows "
                          f"(trajectories longer than p = {p}), got {len(rows)}")
-    g, *_ = np.linalg.lstsq(np.array(rows), np.array(targets), rcond=None)
+    X, y = np.array(rows), np.array(targets)
+    if ridge > 0:
+        X = np.vstack([X, np.sqrt(ridge) * np.eye(2 * p)])
+        y = np.concatenate([y, np.zeros(2 * p)])
+    g, *_ = np.linalg.lstsq(X, y, rcond=None)
     return g[:p], g[p:]
 
 
@@ -75,7 +103,7 @@ def plant_markov(g_z: np.ndarray, g_u: np.ndarray, count: int) -> np.ndarray:
 
 
 def ho_kalman(h: np.ndarray, n: int = DEFAULT_N, rows: int | None = None) -> tuple[np.ndarray, ...]:
-    """(A, B, C) of order n from Markov parameters h_1, h_2, ... (rows x cols Hankel)."""
+    """(A, B, C, S) of order n from plant Markov parameters h_1, h_2, ... (rows x cols Hankel)."""
     rows = rows or len(h) // 2
     cols = len(h) - rows + 1
     if min(rows, cols) <= n:
@@ -89,6 +117,38 @@ def ho_kalman(h: np.ndarray, n: int = DEFAULT_N, rows: int | None = None) -> tup
     return A, Ctr[:, :1], O[:1], S
 
 
+def observer_markov(g_z: np.ndarray, g_u: np.ndarray) -> np.ndarray:
+    """The observer's Markov parameters M_k = C Atilde^(k-1) [B L] = [g_u[k], g_z[k]], (p, 2)."""
+    return np.column_stack([g_u, g_z])
+
+
+def appendix_b_hankel(M: np.ndarray) -> np.ndarray:
+    """Appendix B's zero-padded block Hankel matrix (p, 2p) of M_1..M_p (the rows of M):
+    block (i, j) = M_{p+i-j} for j >= i, 0 below the block diagonal (C Atilde^p ~ 0)."""
+    p = len(M)
+    H = np.zeros((p, 2 * p))
+    for i in range(p):
+        for j in range(i, p):
+            H[i, 2 * j:2 * j + 2] = M[p - 1 + i - j]
+    return H
+
+
+def ho_kalman_observer(M: np.ndarray, n: int = DEFAULT_N) -> tuple[np.ndarray, ...]:
+    """(A, B, C, L, Atilde, S) of order n from observer Markov parameters M (p, 2) by
+    Appendix B's Ho-Kalman step: rank-n SVD of appendix_b_hankel(M), A = Atilde + L C."""
+    p = len(M)
+    if p <= n:
+        raise ValueError(f"Ho-Kalman to order {n} on the observer needs ARX order p > {n}, got {p}")
+    U, S, Vt = np.linalg.svd(appendix_b_hankel(M))
+    root = np.sqrt(S[:n])
+    O = U[:, :n] * root
+    Ctr = root[:, None] * Vt[:n]
+    C = O[:1]
+    B, L = Ctr[:, 2 * p - 2:2 * p - 1], Ctr[:, 2 * p - 1:]
+    At, *_ = np.linalg.lstsq(O[:-1], O[1:], rcond=None)
+    return At + L @ C, B, C, L, At, S
+
+
 def _scales(trajs: list[Trajectory]) -> tuple[float, float]:
     z = np.concatenate([t.z for t in trajs])
     u = np.concatenate([t.u for t in trajs])
@@ -96,12 +156,21 @@ def _scales(trajs: list[Trajectory]) -> tuple[float, float]:
 
 
 def fit(trajs: list[Trajectory], p: int = DEFAULT_P, n: int = DEFAULT_N, dt_s: float = 0.02,
-        markov: int = DEFAULT_MARKOV) -> LinearModel:
-    sz, su = _scales(trajs)
+        markov: int = DEFAULT_MARKOV, variant: str = VARIANTS[0], scale: bool = True,
+        ridge: float = 0.0) -> LinearModel:
+    """The ARXHK model of `variant` (see the module docstring); `markov` is okid's K only."""
+    if variant not in VARIANTS:
+        raise ValueError(f"ARXHK variant must be one of {VARIANTS}, got {variant!r}")
+    sz, su = _scales(trajs) if scale else (1.0, 1.0)
     scaled = [Trajectory(t.state, t.z / sz, t.u / su) for t in trajs]
-    g_z, g_u = fit_arx(scaled, p)
-    h = plant_markov(g_z, g_u, markov)
-    A, B, C, S = ho_kalman(h, n, rows=markov // 2)
-    return LinearModel(A, B / su, C * sz, dt_s, "arxhk",
-                       {"p": p, "n": n, "markov_parameters": markov, "samples": total_samples(trajs), "trajectories": len(trajs),
-                        "hankel_singular_values": S[:n + 2].tolist(), "z_scale_m": sz, "u_scale_n": su})
+    g_z, g_u = fit_arx(scaled, p, ridge)
+    info = {"variant": variant, "p": p, "n": n, "scale": bool(scale), "ridge": float(ridge),
+            "samples": total_samples(trajs), "trajectories": len(trajs), "z_scale_m": sz, "u_scale_n": su}
+    if variant == "appendix_b":
+        A, B, C, L, _, S = ho_kalman_observer(observer_markov(g_z, g_u), n)
+        info["observer_gain"] = L.ravel().tolist()  # of the state as identified, z in units of sz
+    else:
+        A, B, C, S = ho_kalman(plant_markov(g_z, g_u, markov), n, rows=markov // 2)
+        info["markov_parameters"] = markov
+    info["hankel_singular_values"] = S[:n + 2].tolist()
+    return LinearModel(A, B / su, C * sz, dt_s, "arxhk", info)
