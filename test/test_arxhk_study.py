@@ -69,3 +69,34 @@ def test_study_script_answers_help_at_once_and_names_the_sensors_of_the_package(
     bad = subprocess.run([sys.executable, script, "--cells", "sonar:1.0"], capture_output=True, text=True, timeout=30)
     assert bad.returncode == 2 and "sensor in" in bad.stderr
     assert f"sensor in {SENSORS}" in bad.stderr
+
+
+def test_candidates_table_counts_stable_datasets_and_cells_at_the_target():
+    from cartpole_control.arxhk_candidates import candidates_table
+    from cartpole_control.arxhk_study import Change
+
+    cands = (Change("a"), Change("b", {"p": 20}))
+    rows = []
+    for cell, stable_a, stable_b in ((("true", 1.0), 7, 4), (("depth", 1.0), 5, 7)):
+        for k in range(7):
+            for label, n_ok in (("a", stable_a), ("b", stable_b)):
+                rows.append({"sensor": cell[0], "fixation": cell[1], "candidate": label, "dataset": k,
+                             "stable": k < n_ok, "rho_true": 0.99 if k < n_ok else 1.01})
+    lines = candidates_table(rows, cands).splitlines()
+    assert lines[0] == "| candidate | true 1.0 | depth 1.0 | cells at target |"
+    assert lines[2].startswith("| a | 7/7 (0.990) | 5/7 (0.990) | 2/2 |")
+    assert lines[3].startswith("| b | 4/7 (0.990) | 7/7 (0.990) | 1/2 |")  # median of 4 x 0.99, 3 x 1.01
+
+
+def test_candidates_script_answers_help_at_once_and_refuses_zero_datasets():
+    import subprocess
+    import sys
+    import time
+
+    script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts",
+                          "arxhk_candidates.py")
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, script, "--help"], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 0 and "--datasets" in p.stdout and time.monotonic() - t0 < 2.0
+    bad = subprocess.run([sys.executable, script, "--datasets", "0"], capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 2 and "at least 1" in bad.stderr
