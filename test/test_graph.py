@@ -217,7 +217,8 @@ def test_run_graph_refuses_bad_arguments():
 
 
 @pytest.mark.parametrize("controller, sensor, fixation", [
-    ("hinf", "true", 1.0), ("sac", "true", 1.0), pytest.param("sac", "true", 0.9, marks=pytest.mark.slow), ("hinf", "depth", 1.0), ("sac", "depth", 1.0)])
+    ("hinf", "true", 1.0), ("sac", "true", 1.0), pytest.param("sac", "true", 0.9, marks=pytest.mark.slow), ("hinf", "depth", 1.0),
+    pytest.param("sac", "depth", 1.0, marks=pytest.mark.slow)])
 def test_shipped_controller_node_balances_in_the_graph(controller, sensor, fixation, domain_id):
     """The shipped H-infinity controller and SAC policy (z history and the last forces) for
     l0 = 1.0 on true z and on the depth CNN, and the SAC policy for l0 = 0.9 on true z, each in
