@@ -37,7 +37,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from . import protocol as proto
 from .camera import CameraConfig
-from .foreign_nodes import FOREIGN_NODES_EXIT, foreign_nodes, parse_expected
+from .foreign_nodes import FOREIGN_NODES_EXIT, ForeignNodeCheck, parse_expected
 from .handshake import EpisodeHandshake
 from .loop_stats import LoopStats, RunInfo, write_json
 from .model import POLE_MODELS, CartpoleParams, check_fixation
@@ -129,6 +129,8 @@ class SimNode(Node):
         # the guarded names of the nodes the launcher started: more of them on the domain at
         # start-up is another graph (foreign_nodes.py); empty: no check
         self.graph_nodes = parse_expected(g("graph_nodes"))
+        self.foreign_check = (ForeignNodeCheck(self.graph_nodes, begin_s=time.monotonic())
+                              if self.graph_nodes else None)
         self.foreign_nodes: dict[str, int] = {}
 
         self.clock = FrameClock(int(round(params.control_period_s * 1e9)))
@@ -348,16 +350,23 @@ class SimNode(Node):
     def graph_ready(self) -> bool:
         # matched (not just discovered) readers: every controller and recorder hears the start
         handshakers = self.wait_for_controllers + self.recorders + self.perception_nodes
-        return (self.count_publishers(proto.FORCE_TOPIC) >= self.wait_for_controllers
-                and self.pub_episode.get_subscription_count() >= handshakers
-                and self.sub_ack.get_publisher_count() >= handshakers
-                and self.pub_joints.get_subscription_count() >= self.joint_state_subscribers
-                and all(p.get_subscription_count() >= self.image_subscribers[k]
-                        for k, p in (("depth", self.pub_depth), ("rgb", self.pub_color)) if p is not None))
+        assembled = (self.count_publishers(proto.FORCE_TOPIC) >= self.wait_for_controllers
+                     and self.pub_episode.get_subscription_count() >= handshakers
+                     and self.sub_ack.get_publisher_count() >= handshakers
+                     and self.pub_joints.get_subscription_count() >= self.joint_state_subscribers
+                     and all(p.get_subscription_count() >= self.image_subscribers[k]
+                             for k, p in (("depth", self.pub_depth), ("rgb", self.pub_color))
+                             if p is not None))
+        if not assembled or self.foreign_check is None:
+            return assembled
+        # another graph on the domain: wait until discovery has had time to name it
+        verdict = self.foreign_check.verdict(time.monotonic(), self.get_node_names())
+        if verdict is None:
+            return False
+        self.foreign_nodes = verdict
+        return True
 
     def start_episodes(self) -> None:
-        if self.graph_nodes:
-            self.foreign_nodes = foreign_nodes(self.get_node_names(), self.graph_nodes)
         if self.foreign_nodes:
             self.get_logger().error(
                 f"another graph is on this ROS domain: more nodes named {self.foreign_nodes} than "

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from cartpole_sim import domains
-from cartpole_sim.foreign_nodes import GUARDED, foreign_nodes, parse_expected
+from cartpole_sim.foreign_nodes import DISCOVERY_SETTLE_S, GUARDED, ForeignNodeCheck, foreign_nodes, parse_expected
 from cartpole_sim.run_identity import ClockGate, RunIdentity, clock_stamp, header_of, new_run_id, run_of
 
 HOLD = """
@@ -161,3 +161,18 @@ def test_foreign_nodes_are_the_guarded_names_beyond_what_the_graph_started():
     with pytest.raises(ValueError, match="graph_nodes"):
         parse_expected("cartpole_sim,my_node")
     assert parse_expected("") == []
+
+
+def test_the_foreign_node_check_waits_for_discovery_before_it_calls_a_domain_clear():
+    """A graph named late by discovery is still found, and named whole: the check gives its
+    verdict only once DISCOVERY_SETTLE_S has passed since the sim came up."""
+    mine = parse_expected("cartpole_sim,*_controller")
+    check = ForeignNodeCheck(mine, begin_s=100.0)
+    assert check.verdict(100.5, ["cartpole_sim", "lqr_controller"]) is None  # may not be named yet
+    assert check.verdict(100.6, ["cartpole_sim", "lqr_controller", "hinf_controller"]) is None
+    assert check.verdict(100.0 + DISCOVERY_SETTLE_S, ["cartpole_sim", "lqr_controller"]) == {}
+    assert check.verdict(100.0 + DISCOVERY_SETTLE_S, ["cartpole_sim", "lqr_controller", "hinf_controller",
+                                                      "cartpole_sim"]) == {"cartpole_sim": 1, "*_controller": 1}
+    assert ForeignNodeCheck(mine, begin_s=0.0, settle_s=0.0).verdict(0.0, ["cartpole_sim"]) == {}
+    with pytest.raises(ValueError, match="settle_s"):
+        ForeignNodeCheck(mine, begin_s=0.0, settle_s=-1.0)

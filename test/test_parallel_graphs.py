@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -59,6 +60,31 @@ def wait_for_announce(p, timeout_s=60):
     raise AssertionError("run_graph never announced its domain")
 
 
+class StderrLines:
+    """A process's stderr read on a thread, so that a chatty process never blocks on a full
+    pipe; ``wait_for`` returns once a line containing a text has been read."""
+
+    def __init__(self, p):
+        self.lines, self.cond = [], threading.Condition()
+        self.thread = threading.Thread(target=self._read, args=(p.stderr,), daemon=True)
+        self.thread.start()
+
+    def _read(self, stream):
+        for line in stream:
+            with self.cond:
+                self.lines.append(line)
+                self.cond.notify_all()
+
+    def wait_for(self, text, timeout_s):
+        with self.cond:
+            ok = self.cond.wait_for(lambda: any(text in line for line in self.lines), timeout_s)
+        assert ok, f"no line with {text!r} in {timeout_s} s: {''.join(self.lines)[-2000:]}"
+
+    def text(self):
+        self.thread.join(timeout=30)
+        return "".join(self.lines)
+
+
 def test_two_run_graphs_at_once_take_two_domains_and_get_what_each_gets_alone(alone):
     ps = {name: subprocess.Popen(excitation(*RUNS[name]), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                  text=True) for name in ("short_1", "short_2")}
@@ -101,11 +127,12 @@ def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_wit
     alone (the long one: as many episodes of its seed, run alone afterwards): each counts
     the other's messages and acts on none."""
     domain = str(spare_domain_id)
-    long = subprocess.Popen(excitation(LONG_SEED, 100_000, "--domain-id", domain, "--shared-domain"),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # not --quiet: the test waits for its sim's "starting episodes" (its nodes are all up)
+    long = subprocess.Popen([a for a in excitation(LONG_SEED, 100_000, "--domain-id", domain, "--shared-domain")
+                             if a != "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    long_err = StderrLines(long)
     try:
-        wait_for_announce(long)
-        time.sleep(3.0)  # its nodes are up
+        long_err.wait_for("starting episodes", timeout_s=120)
         refused = subprocess.Popen(excitation(1, 5, "--domain-id", domain), stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True)
         shared = subprocess.Popen(excitation(*RUNS["short_2"], "--domain-id", domain, "--shared-domain"),
@@ -114,7 +141,9 @@ def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_wit
         out_s, err_s = shared.communicate(timeout=300)
         assert long.poll() is None, "the long run ended before the others were done"
         long.send_signal(signal.SIGINT)
-        out_l, err_l = long.communicate(timeout=60)
+        out_l = long.stdout.read()
+        long.wait(timeout=60)
+        err_l = long_err.text()
     finally:
         long.kill()
     assert refused.returncode == 3, err_r[-2000:]
@@ -122,7 +151,9 @@ def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_wit
     assert shared.returncode == 0 and long.returncode == 130, (err_s[-2000:], err_l[-2000:])
     r_shared, r_long = result(out_s), result(out_l)
     assert r_long["interrupted"] and r_shared["domain_id"] == r_long["domain_id"] == spare_domain_id
-    assert fingerprint(r_shared) == fingerprint(alone["short_2"])
+    for r in (r_shared, r_long):  # a frame stepped with 0 N (no force within 1 s) changes the rewards
+        assert r["lockstep_timeouts"] == 0, json.dumps(r)
+    assert fingerprint(r_shared) == fingerprint(alone["short_2"]), json.dumps(r_shared)
     assert r_long["episodes"] >= 20  # it stepped all the while the others ran
     p = subprocess.run(excitation(LONG_SEED, r_long["episodes"]), capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
