@@ -45,6 +45,9 @@ CANDIDATES: tuple[Change, ...] = (
     Change("p = 40, stop at 10 deg", {"p": 40}, max_angle_deg=10.0),
     Change("appendix_b", {"variant": "appendix_b"}),
     Change("appendix_b, p = 20", {"variant": "appendix_b", "p": 20}),
+    Change("integrators (p = 10)", {"variant": "integrators"}),
+    Change("integrators, p = 20", {"variant": "integrators", "p": 20}),
+    Change("okid, input lag 2", {"input_lag": 2}),
 )
 
 

@@ -131,7 +131,7 @@ def test_both_variants_are_biased_by_output_noise(noise_m):
     (appendix_b) at 0.3 mm; 1.040-1.045 and 1.095-1.113 at 4 mm. Tolerance: 0.06."""
     t = truth(1.0)
     data = linear_episodes(600, seed=1, noise_m=noise_m)
-    for variant in arxhk.VARIANTS:
+    for variant in ("okid", "appendix_b"):
         got = nearest(arxhk.fit(data, variant=variant).poles(), unstable_pole(t))
         assert 0.005 < abs(got - unstable_pole(t)) < 0.06, (variant, got)
 
@@ -175,3 +175,31 @@ def test_identify_takes_the_variant_by_name():
     assert identify(data, "arxhk", 1.0, None, 0).provenance["variant"] == "okid"
     with pytest.raises(ValueError, match="variant"):
         identify(data, "arxhk", 1.0, None, 0, arxhk_variant="literal")
+
+
+@pytest.mark.parametrize("fixation_m", [1.0, 0.7])
+def test_integrators_variant_recovers_the_poles_and_keeps_the_double_integrator_under_noise(fixation_m):
+    """"integrators" (the double integrator a known factor of the ARX polynomial): noise-free,
+    every pole of the linearization within 1e-3 (measured: 1e-5, seeds 1-3); with 4 mm of
+    noise two poles still at q = 1 to 1e-6, by construction, while the pendulum's stable pole
+    is lost (0.41-0.45 +- 0.3j measured) -- the ARX noise bias of the other variants."""
+    t = truth(fixation_m)
+    m = arxhk.fit(linear_episodes(600, seed=1, fixation_m=fixation_m), variant="integrators")
+    assert m.provenance["variant"] == "integrators" and m.A.shape == (4, 4)
+    assert max(abs(nearest(m.poles(), p) - p) for p in t.poles()) < 1e-3
+    noisy = arxhk.fit(linear_episodes(600, seed=1, noise_m=4e-3, fixation_m=fixation_m), variant="integrators")
+    assert sorted(abs(noisy.poles() - 1.0))[1] < 1e-6
+
+
+def test_input_lag_holds_the_first_markov_parameter_at_zero():
+    """input_lag = 2 leaves u_{t-1} out of the ARX: g_u[0] = 0, so the first plant Markov
+    parameter is 0; okid's rank-4 Ho-Kalman keeps it small, not 0 (C B = 0.1 C A B, measured)."""
+    data = linear_episodes(200, seed=2, noise_m=3e-4)
+    g_z, g_u = arxhk.fit_arx(data, p=6, input_lag=2)
+    assert g_u[0] == 0.0 and len(g_u) == len(g_z) == 6 and np.all(g_u[1:] != 0)
+    assert arxhk.plant_markov(g_z, g_u, 3)[0] == 0.0
+    m = arxhk.fit(data, variant="okid", input_lag=2)
+    assert m.provenance["input_lag"] == 2
+    assert abs((m.C @ m.B).item()) < 0.2 * abs((m.C @ m.A @ m.B).item())
+    with pytest.raises(ValueError, match="input_lag"):
+        arxhk.fit_arx(data, p=6, input_lag=7)

@@ -38,7 +38,20 @@ same ARX fit and differ in what Ho-Kalman is applied to.
 3'. Ho-Kalman on their Hankel matrix H[i, j] = h_{i+j+1} (i < K/2, j <= K/2, K = ``markov``
     parameters, default 100): C the first row of O, B the first column of Ctr, A from the shift.
 
-Why two. With noise-free z an ARX of order 10 over-fits a 4-state plant: the least-squares
+"integrators": the cart's double integrator as a known factor (a departure from the paper, a
+physical prior; it does not make the loop stable here: reports/control/arxhk_candidates.md).
+
+1''. The ARX (1 - q^-1)^2 A2(q) z = B(q) u: A2 of order p - 2 and B of order p fitted on the
+     second difference of z, so that A(q) = (1 - q^-1)^2 A2(q) has two roots at q = 1 exactly.
+2''. Its order-p companion realization reduced to n with the modes |q| >= 1 kept as they are
+     and the stable part balanced-truncated to the rest (reduction.py), so that the
+     integrators (and the unstable pendulum pole) stay where the fit put them.
+
+``input_lag`` (every variant): the first lag of u in the ARX; 2 holds C B = 0. The plant's
+first Markov parameter is ~1e-9 m/N (its continuous relative degree is 4 at the point mass),
+and an ARX that fits it freely can put zeros anywhere (same report).
+
+Why "okid" and "appendix_b". With noise-free z an ARX of order 10 over-fits a 4-state plant: the least-squares
 solution is not unique and the observer it picks (minimum norm) need not have C Atilde^p ~ 0,
 which the appendix's zero padding assumes; the plant Markov parameters are the same for every
 exact solution, so "okid" is exact there. With K = 100 the 6 extra, nearly cancelling ARX poles
@@ -58,36 +71,76 @@ from __future__ import annotations
 import numpy as np
 
 from .linear_model import LinearModel
+from .reduction import reduce_keeping_unstable
 from .trajectories import Trajectory, total_samples
 
 DEFAULT_P, DEFAULT_N = 10, 4  # paper Sec. 3.2
 DEFAULT_MARKOV = 100  # okid: Markov parameters in the Hankel matrix (see "Why two")
-VARIANTS = ("okid", "appendix_b")  # the first is the default
+VARIANTS = ("okid", "appendix_b", "integrators")  # the first is the default
 
 
-def fit_arx(trajs: list[Trajectory], p: int = DEFAULT_P, ridge: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """ARX coefficients (g_z, g_u), each (p,): g[k-1] multiplies the value k steps back.
-    ridge >= 0 adds ridge * ||g||^2 to the least-squares cost."""
+def fit_arx(trajs: list[Trajectory], p: int = DEFAULT_P, ridge: float = 0.0, input_lag: int = 1,
+            output_lags: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """ARX coefficients (g_z, g_u): g_z[k-1] multiplies z_{t-k}, k = 1..output_lags (default
+    p), g_u[k-1] multiplies u_{t-k}, k = 1..p, with g_u[k-1] = 0 for k < input_lag (the paper:
+    1; 2 holds C B = 0, a plant of relative degree 2 or more). ridge >= 0 adds
+    ridge * ||g||^2 to the least-squares cost. Rows with a non-finite value are left out."""
     if ridge < 0:
         raise ValueError(f"ridge must be >= 0, got {ridge!r}")
+    if not 1 <= input_lag <= p:
+        raise ValueError(f"input_lag must be in 1..p = {p}, got {input_lag!r}")
+    q = p if output_lags is None else output_lags
     rows, targets = [], []
     for t in trajs:
         z, u = t.z, t.u
-        for i in range(p, len(z)):
-            past_u = u[i - p:i][::-1]
-            if not np.isfinite(z[i]) or not np.all(np.isfinite(past_u)):
+        for i in range(max(p, q), len(z)):
+            row = np.concatenate([z[i - q:i][::-1], u[i - p:i - input_lag + 1][::-1]])
+            if not np.isfinite(z[i]) or not np.all(np.isfinite(row)):
                 continue
-            rows.append(np.concatenate([z[i - p:i][::-1], past_u]))
+            rows.append(row)
             targets.append(z[i])
-    if len(rows) < 2 * p:
-        raise ValueError(f"ARX of order {p} needs at least {2 * p} regression rows "
+    width = q + p - input_lag + 1
+    if len(rows) < width:
+        raise ValueError(f"ARX of order {p} needs at least {width} regression rows "
                          f"(trajectories longer than p = {p}), got {len(rows)}")
     X, y = np.array(rows), np.array(targets)
     if ridge > 0:
-        X = np.vstack([X, np.sqrt(ridge) * np.eye(2 * p)])
-        y = np.concatenate([y, np.zeros(2 * p)])
+        X = np.vstack([X, np.sqrt(ridge) * np.eye(width)])
+        y = np.concatenate([y, np.zeros(width)])
     g, *_ = np.linalg.lstsq(X, y, rcond=None)
-    return g[:p], g[p:]
+    return g[:q], np.concatenate([np.zeros(input_lag - 1), g[q:]])
+
+
+def second_difference(trajs: list[Trajectory]) -> list[Trajectory]:
+    """Each trajectory with z replaced by (1 - q^-1)^2 z (NaN at its first two samples)."""
+    out = []
+    for t in trajs:
+        d = np.full(len(t.z), np.nan)
+        d[2:] = t.z[2:] - 2 * t.z[1:-1] + t.z[:-2]
+        out.append(Trajectory(t.state, d, t.u))
+    return out
+
+
+def fit_arx_integrators(trajs: list[Trajectory], p: int = DEFAULT_P, ridge: float = 0.0,
+                        input_lag: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(g_z, g_u) of order p whose A(q) = 1 - g_z(q) has the factor (1 - q^-1)^2: the ARX
+    (1 - q^-1)^2 A2(q) z = B(q) u, fitted as A2 of order p - 2 on the second difference of z."""
+    if p < 3:
+        raise ValueError(f"the integrators variant needs p >= 3, got {p}")
+    a2, g_u = fit_arx(second_difference(trajs), p, ridge, input_lag, output_lags=p - 2)
+    A = np.convolve([1.0, -2.0, 1.0], np.concatenate([[1.0], -a2]))  # 1, -g_z[0], ..., -g_z[p-1]
+    return -A[1:], g_u
+
+
+def companion(g_z: np.ndarray, g_u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of order p realizing g_u(q) / (1 - g_z(q)) (observer canonical form)."""
+    p = len(g_z)
+    A = np.zeros((p, p))
+    A[:, 0] = g_z
+    A[:-1, 1:] = np.eye(p - 1)
+    C = np.zeros((1, p))
+    C[0, 0] = 1.0
+    return A, np.asarray(g_u, float).reshape(p, 1), C
 
 
 def plant_markov(g_z: np.ndarray, g_u: np.ndarray, count: int) -> np.ndarray:
@@ -157,18 +210,22 @@ def _scales(trajs: list[Trajectory]) -> tuple[float, float]:
 
 def fit(trajs: list[Trajectory], p: int = DEFAULT_P, n: int = DEFAULT_N, dt_s: float = 0.02,
         markov: int = DEFAULT_MARKOV, variant: str = VARIANTS[0], scale: bool = True,
-        ridge: float = 0.0) -> LinearModel:
+        ridge: float = 0.0, input_lag: int = 1) -> LinearModel:
     """The ARXHK model of `variant` (see the module docstring); `markov` is okid's K only."""
     if variant not in VARIANTS:
         raise ValueError(f"ARXHK variant must be one of {VARIANTS}, got {variant!r}")
     sz, su = _scales(trajs) if scale else (1.0, 1.0)
     scaled = [Trajectory(t.state, t.z / sz, t.u / su) for t in trajs]
-    g_z, g_u = fit_arx(scaled, p, ridge)
+    arx = fit_arx_integrators if variant == "integrators" else fit_arx
+    g_z, g_u = arx(scaled, p, ridge, input_lag)
     info = {"variant": variant, "p": p, "n": n, "scale": bool(scale), "ridge": float(ridge),
-            "samples": total_samples(trajs), "trajectories": len(trajs), "z_scale_m": sz, "u_scale_n": su}
+            "input_lag": int(input_lag), "samples": total_samples(trajs), "trajectories": len(trajs),
+            "z_scale_m": sz, "u_scale_n": su}
     if variant == "appendix_b":
         A, B, C, L, _, S = ho_kalman_observer(observer_markov(g_z, g_u), n)
         info["observer_gain"] = L.ravel().tolist()  # of the state as identified, z in units of sz
+    elif variant == "integrators":
+        A, B, C, S = reduce_keeping_unstable(*companion(g_z, g_u), n)
     else:
         A, B, C, S = ho_kalman(plant_markov(g_z, g_u, markov), n, rows=markov // 2)
         info["markov_parameters"] = markov
