@@ -47,6 +47,7 @@ CANDIDATES: tuple[Change, ...] = (
     Change("appendix_b, p = 20", {"variant": "appendix_b", "p": 20}),
     Change("integrators (p = 10)", {"variant": "integrators"}),
     Change("integrators, p = 20", {"variant": "integrators", "p": 20}),
+    Change("integrators, stop at 5 deg", {"variant": "integrators"}, max_angle_deg=5.0),
     Change("okid, input lag 2", {"input_lag": 2}),
 )
 
@@ -115,6 +116,25 @@ class CandidatesPlan:
     command: str = "python scripts/arxhk_candidates.py"
 
 
+READING_FILE = "arxhk_candidates_reading.md"  # beside the report: written from its table, kept across runs
+
+
+def candidates_document(rows: Sequence[dict], plan: CandidatesPlan) -> str:
+    """arxhk_candidates.md: what was measured, the table, and the reading kept in READING_FILE."""
+    reading = os.path.join(plan.out, READING_FILE)
+    body = ""
+    if os.path.exists(reading):
+        with open(reading) as fh:
+            body = f"\n## Reading\n\n{fh.read().strip()}\n"
+    return ("# ARXHK candidates over the cells\n\n"
+            f"`{plan.command}`. Per candidate and cell: of {plan.datasets} random datasets of "
+            f"{SAMPLES:,} samples (seeds 0..{plan.datasets - 1}; fewer where a stopping rule leaves fewer), "
+            "how many give an H-infinity controller (the observation's shipped weights) internally "
+            "stable with the true ZOH linearization, with the median spectral radius of that loop. "
+            f"Target (issue 31): at least {TARGET} of 7 in every cell. No episodes are run here "
+            "(cartpole_control/arxhk_candidates.py).\n\n" + candidates_table(rows, plan.candidates) + "\n" + body)
+
+
 def run_candidates(plan: CandidatesPlan, progress=tqdm) -> list[dict]:
     """Every (cell, candidate, dataset) row (cached), then arxhk_candidates.{md,json} in plan.out."""
     cells = [(s, f) for s in plan.sensors for f in plan.fixations]
@@ -125,13 +145,7 @@ def run_candidates(plan: CandidatesPlan, progress=tqdm) -> list[dict]:
         rows.append(candidate_row(cache, load_cell(plan.bags_root, s, f), s, f, c, k, shipped))
     os.makedirs(plan.out, exist_ok=True)
     with open(os.path.join(plan.out, "arxhk_candidates.md"), "w") as fh:
-        fh.write("# ARXHK candidates over the cells\n\n"
-                 f"`{plan.command}`. Per candidate and cell: of {plan.datasets} random datasets of "
-                 f"{SAMPLES:,} samples (seeds 0..{plan.datasets - 1}; fewer where a stopping rule leaves fewer), "
-                 "how many give an H-infinity controller (the observation's shipped weights) internally "
-                 "stable with the true ZOH linearization, with the median spectral radius of that loop. "
-                 f"Target (issue 31): at least {TARGET} of 7 in every cell. No episodes are run here "
-                 "(cartpole_control/arxhk_candidates.py).\n\n" + candidates_table(rows, plan.candidates) + "\n")
+        fh.write(candidates_document(rows, plan))
     with open(os.path.join(plan.out, "arxhk_candidates.json"), "w") as fh:
         json.dump({"command": plan.command, "rows": [{k: v for k, v in r.items() if k != "key"} for r in rows]},
                   fh, indent=1)

@@ -88,6 +88,19 @@ def test_candidates_table_counts_stable_datasets_and_cells_at_the_target():
     assert lines[3].startswith("| b | 4/7 (0.990) | 7/7 (0.990) | 1/2 |")  # median of 4 x 0.99, 3 x 1.01
 
 
+def test_candidates_document_carries_the_reading_kept_beside_it(tmp_path):
+    from cartpole_control.arxhk_candidates import READING_FILE, CandidatesPlan, candidates_document
+    from cartpole_control.arxhk_study import Change
+
+    rows = [{"sensor": "true", "fixation": 1.0, "candidate": "a", "dataset": 0, "stable": True, "rho_true": 0.9}]
+    plan = CandidatesPlan(datasets=1, candidates=(Change("a"),), out=str(tmp_path), command="cmd")
+    assert "## Reading" not in candidates_document(rows, plan)
+    (tmp_path / READING_FILE).write_text("What the table says.\n")
+    doc = candidates_document(rows, plan)
+    assert "`cmd`" in doc and "| a | 1/1 (0.900) |" in doc
+    assert doc.endswith("## Reading\n\nWhat the table says.\n")
+
+
 def test_candidates_script_answers_help_at_once_and_refuses_zero_datasets():
     import subprocess
     import sys
