@@ -134,11 +134,22 @@ def cmdline(pid):
 
 
 def alive(pid):
+    """Whether any thread of process `pid` is still running. Not the leader's state alone: a
+    killed process's leader can be a zombie while its other threads are still exiting, and its
+    open files (the domain's lock among them) are only closed when the last thread has gone
+    (CI once saw the lock held with every leader a zombie)."""
     try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+        tids = os.listdir(f"/proc/{pid}/task")
     except OSError:
         return False
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                if f.read().rsplit(")", 1)[1].split()[0] != "Z":
+                    return True
+        except OSError:
+            continue
+    return False
 
 
 def _default_sigint():
