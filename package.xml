@@ -22,7 +22,9 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
 
-  <!-- Python libraries, by rosdep key (requirements.txt pins the same set for a venv) -->
+  <!-- Python libraries, by rosdep key: every key below is in ros/rosdistro's rosdep/base.yaml or
+       rosdep/python.yaml (checked against rosdistro 8468e88, 2026-08-22). The rosdep key of
+       python-control is spelled without the 3. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
@@ -31,12 +33,11 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>python3-torch</exec_depend>
-  <exec_depend>python3-control-pip</exec_depend>
-  <exec_depend>python3-slycot-pip</exec_depend>
+  <exec_depend>python-control-pip</exec_depend>
   <exec_depend>python3-gymnasium-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <!-- No rosdep key exists for slycot, mcap, mcap-ros2-support or foxglove-sdk (the Python
+       libraries; mcap_vendor and foxglove_bridge are other, C++ packages). They come from pip:
+       pip install -r requirements.txt, which pins the whole set. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-websockets</test_depend>

@@ -29,8 +29,12 @@ def test_package_xml_is_format_3_ament_python_with_the_ros_deps():
     assert root.find("export/build_type").text == "ament_python"
     deps = {e.text for e in root.iter("exec_depend")}
     for key in ("rclpy", "rmw_fastrtps_cpp", "sensor_msgs", "geometry_msgs", "diagnostic_msgs",
-                "rosgraph_msgs", "python3-numpy", "python3-pybullet-pip", "python3-torch"):
+                "rosgraph_msgs", "python3-numpy", "python3-pybullet-pip", "python3-torch", "python-control-pip"):
         assert key in deps, key
+    # keys ros/rosdistro does not have (checked at 8468e88): `rosdep install` would fail on them
+    unresolvable = {"python3-control-pip", "python3-slycot-pip", "python3-mcap-pip",
+                    "python3-mcap-ros2-support-pip", "python3-foxglove-sdk-pip"}
+    assert not deps & unresolvable, deps & unresolvable
     assert "python3-pytest" in {e.text for e in root.iter("test_depend")}
 
 
