@@ -182,7 +182,8 @@ def test_integrators_variant_recovers_the_poles_and_keeps_the_double_integrator_
     """"integrators" (the double integrator a known factor of the ARX polynomial): noise-free,
     every pole of the linearization within 1e-3 (measured: 1e-5, seeds 1-3); with 4 mm of
     noise two poles still at q = 1 to 1e-6, by construction, while the pendulum's stable pole
-    is lost (0.41-0.45 +- 0.3j measured) -- the ARX noise bias of the other variants."""
+    is lost (a pair 0.41-0.45 +- 0.28-0.63j, seeds 1-3 at both fixations, measured) -- the
+    ARX noise bias of the other variants."""
     t = truth(fixation_m)
     m = arxhk.fit(linear_episodes(600, seed=1, fixation_m=fixation_m), variant="integrators")
     assert m.provenance["variant"] == "integrators" and m.A.shape == (4, 4)
