@@ -48,11 +48,20 @@ class Cell:
     seed: int
     episodes: int
     pole_model: str = DEFAULT_POLE_MODEL
+    # A controller file to run instead of the shipped one (the controller node's
+    # controller_path), and the label that names it in the key; "" for the shipped controller.
+    controller_file: str = ""
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if bool(self.controller_file) != bool(self.label):
+            raise ValueError("a cell's controller_file and label come together (both or neither)")
 
     @property
     def key(self) -> str:
-        """<controller>_<cell name>_seed<seed> (cells.cell_name: a rod cell ends in _rod)."""
-        return f"{self.controller}_{cell_name(self.sensor, self.fixation, self.pole_model)}_seed{self.seed}"
+        """<controller>[_<label>]_<cell name>_seed<seed> (cells.cell_name: a rod cell ends in _rod)."""
+        label = f"_{self.label}" if self.label else ""
+        return f"{self.controller}{label}_{cell_name(self.sensor, self.fixation, self.pole_model)}_seed{self.seed}"
 
 
 def grid(fixations, sensors, controllers, seeds, episodes: int,
@@ -81,7 +90,9 @@ def cell_inputs(cell: Cell) -> dict[str, str]:
     from cartpole_perception.estimator import model_path
 
     paths = []
-    if cell.controller == "hinf":
+    if cell.controller_file:
+        paths.append(cell.controller_file)
+    elif cell.controller == "hinf":
         paths.append(controller_path(cell.sensor, cell.fixation, pole_model=cell.pole_model))
     elif cell.controller == "sac":
         paths.append(policy_path(cell.sensor, cell.fixation, cell.pole_model))
@@ -132,7 +143,9 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int | None = None, bag_images
     spec = GraphSpec(controller=cell.controller, sensor=cell.sensor, fixation=cell.fixation,
                      pole_model=cell.pole_model, episodes=cell.episodes, seed=cell.seed, domain_id=domain_id, bag=bag,
                      bag_images=bag_images,
-                     sim_params={"progress_path": progress_path} if progress_path else {})
+                     sim_params={"progress_path": progress_path} if progress_path else {},
+                     controller_params={"controller_path": os.path.abspath(cell.controller_file)}
+                     if cell.controller_file else {})
 
     def run() -> dict:
         if os.path.exists(bag):
