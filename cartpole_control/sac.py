@@ -29,9 +29,15 @@ DEFAULT_FORCES = 10  # K of train_sac.py's default: the last 10 forces beside th
 SHIPPED_FORCES = {"true": 10, "depth": 10, "rgb": 50}  # K of each sensor's shipped policies (README, SAC)
 
 
-def policy_path(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
-    """The shipped policy of a cell (cells.sac_file: sac_<sensor>_l0_<l0>[_rod].zip)."""
-    return os.path.join(POLICY_DIR, sac_file(sensor, fixation_m, pole_model))
+def policy_path(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL, recipe: str = "shipped") -> str:
+    """The policy of a cell and recipe (cells.sac_file: sac_<sensor>_l0_<l0>[<recipe>][_rod].zip)."""
+    return os.path.join(POLICY_DIR, sac_file(sensor, fixation_m, pole_model, recipe))
+
+
+def recipe_observation(sensor: str, recipe: str = "shipped") -> str:
+    """What a recipe's policies read: the shipped ones shipped_observation(sensor), the paper's
+    the z history alone ("z")."""
+    return shipped_observation(sensor) if recipe == "shipped" else "z"
 
 
 def history_length(observation_space) -> int | None:

@@ -12,6 +12,7 @@ file by name:
   bags/sysid/<cell>/                                   scripts/collect_sysid.py
   cartpole_control/controllers/hinf_<method>_<cell>.json   scripts/synthesize.py
   cartpole_control/policies/sac_<cell>.zip             scripts/train_sac.py
+    (another recipe's: sac_<sensor>_l0_<l0><recipe>[_rod].zip, SAC_RECIPES)
   cartpole_perception/models/<sensor>_l0_<l0:.2f>.pt   scripts/train_perception.py
 
 The CNNs are named without the plant: the rod and the point mass have the same geometry
@@ -29,6 +30,10 @@ SENSORS = ("true", "depth", "rgb")
 CONTROLLERS = ("hinf", "sac")  # the study's two controllers (the graph also runs zero, lqr, excitation)
 METHODS = ("fullstate", "arxhk", "n4sid")  # H-infinity's identification methods (Appendix E)
 DEFAULT_POLE_MODEL = "point_mass"
+# SAC recipes a sweep can run, and the suffix scripts/train_sac.py gives their policies: the
+# shipped one (README, SAC), and the paper's (Appendix F: the z history alone, raw, critics on
+# the same observation: --critic z --actor-input raw --forces 0)
+SAC_RECIPES = {"shipped": "", "paper": "_critic-z_raw_u0"}
 PLANT_SUFFIX = {"point_mass": "", "uniform_rod": "_rod"}
 PLANT_LABEL = {"point_mass": "point mass", "uniform_rod": "uniform rod"}
 assert set(PLANT_SUFFIX) == set(POLE_MODELS)
@@ -60,9 +65,12 @@ def hinf_file(method: str, sensor: str, fixation_m: float, pole_model: str = DEF
     return f"hinf_{method}_{cell_name(sensor, fixation_m, pole_model)}.json"
 
 
-def sac_file(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
-    """File name of a shipped SAC policy."""
-    return f"sac_{cell_name(sensor, fixation_m, pole_model)}.zip"
+def sac_file(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL, recipe: str = "shipped") -> str:
+    """File name of a SAC policy: the shipped recipe's, or another recipe's (SAC_RECIPES; its
+    suffix before the plant's, as scripts/train_sac.py names the run: sac_<sensor>_l0_<l0><recipe>[_rod])."""
+    if recipe not in SAC_RECIPES:
+        raise ValueError(f"SAC recipe must be one of {tuple(SAC_RECIPES)}, got {recipe!r}")
+    return f"sac_{sensor}_l0_{float(fixation_m):.2f}{SAC_RECIPES[recipe]}{PLANT_SUFFIX[check_pole_model(pole_model)]}.zip"
 
 
 def recorded_pole_model(record: dict) -> str:

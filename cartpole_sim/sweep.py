@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 from itertools import product
 
 from .bags.reader import BagReader
-from .cells import DEFAULT_POLE_MODEL, cell_name
+from .cells import DEFAULT_POLE_MODEL, SAC_RECIPES, cell_name
 from .result_store import ResultStore, file_digest, source_digest
 from .episode import score
 from .domains import POOL
@@ -52,22 +52,35 @@ class Cell:
     # controller_path), and the label that names it in the key; "" for the shipped controller.
     controller_file: str = ""
     label: str = ""
+    # The SAC recipe whose policy a sac cell runs (cells.SAC_RECIPES): the shipped one or the
+    # paper's; named in the key when not the shipped one.
+    sac_recipe: str = "shipped"
 
     def __post_init__(self) -> None:
         if bool(self.controller_file) != bool(self.label):
             raise ValueError("a cell's controller_file and label come together (both or neither)")
+        if self.sac_recipe not in SAC_RECIPES:
+            raise ValueError(f"sac_recipe must be one of {tuple(SAC_RECIPES)}, got {self.sac_recipe!r}")
+        if self.sac_recipe != "shipped" and (self.controller != "sac" or self.controller_file):
+            raise ValueError("a SAC recipe other than the shipped one is for sac cells without a controller_file")
+
+    @property
+    def variant(self) -> str:
+        """What the key names besides the cell: the label, or a non-shipped SAC recipe ('' if neither)."""
+        return self.label or ("" if self.sac_recipe == "shipped" else self.sac_recipe)
 
     @property
     def key(self) -> str:
-        """<controller>[_<label>]_<cell name>_seed<seed> (cells.cell_name: a rod cell ends in _rod)."""
-        label = f"_{self.label}" if self.label else ""
-        return f"{self.controller}{label}_{cell_name(self.sensor, self.fixation, self.pole_model)}_seed{self.seed}"
+        """<controller>[_<variant>]_<cell name>_seed<seed> (cells.cell_name: a rod cell ends in _rod)."""
+        variant = f"_{self.variant}" if self.variant else ""
+        return f"{self.controller}{variant}_{cell_name(self.sensor, self.fixation, self.pole_model)}_seed{self.seed}"
 
 
 def grid(fixations, sensors, controllers, seeds, episodes: int,
-         pole_models=(DEFAULT_POLE_MODEL,)) -> list[Cell]:
-    """The cells of the sweep, in a fixed order (pole model, fixation, sensor, controller, seed)."""
-    return [Cell(float(f), s, c, int(seed), int(episodes), pm)
+         pole_models=(DEFAULT_POLE_MODEL,), sac_recipe: str = "shipped") -> list[Cell]:
+    """The cells of the sweep, in a fixed order (pole model, fixation, sensor, controller, seed);
+    the sac cells run `sac_recipe`'s policies."""
+    return [Cell(float(f), s, c, int(seed), int(episodes), pm, sac_recipe=sac_recipe if c == "sac" else "shipped")
             for pm, f, s, c, seed in product(pole_models, fixations, sensors, controllers, seeds)]
 
 
@@ -95,7 +108,7 @@ def cell_inputs(cell: Cell) -> dict[str, str]:
     elif cell.controller == "hinf":
         paths.append(controller_path(cell.sensor, cell.fixation, pole_model=cell.pole_model))
     elif cell.controller == "sac":
-        paths.append(policy_path(cell.sensor, cell.fixation, cell.pole_model))
+        paths.append(policy_path(cell.sensor, cell.fixation, cell.pole_model, cell.sac_recipe))
     if cell.sensor != "true":
         paths.append(model_path(cell.sensor, cell.fixation))
     return {os.path.basename(p): file_digest(p) if os.path.exists(p) else "missing" for p in paths}
@@ -104,6 +117,15 @@ def cell_inputs(cell: Cell) -> dict[str, str]:
 def provenance(cell: Cell, code: str | None = None) -> dict:
     """What a cell's result depends on besides the cell itself: the code and the shipped files."""
     return {"code": code or code_version(), "inputs": cell_inputs(cell)}
+
+
+def controller_params(cell: Cell) -> dict:
+    """The controller node's parameters a cell sets: its controller file (hinf_node's
+    controller_path, sac_node's policy_path) or its SAC recipe; none for a shipped controller."""
+    if cell.controller_file:
+        name = "policy_path" if cell.controller == "sac" else "controller_path"
+        return {name: os.path.abspath(cell.controller_file)}
+    return {"recipe": cell.sac_recipe} if cell.sac_recipe != "shipped" else {}
 
 
 def rewards_from_bag(bag_dir: str) -> list[int]:
@@ -144,8 +166,7 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int | None = None, bag_images
                      pole_model=cell.pole_model, episodes=cell.episodes, seed=cell.seed, domain_id=domain_id, bag=bag,
                      bag_images=bag_images,
                      sim_params={"progress_path": progress_path} if progress_path else {},
-                     controller_params={"controller_path": os.path.abspath(cell.controller_file)}
-                     if cell.controller_file else {})
+                     controller_params=controller_params(cell))
 
     def run() -> dict:
         if os.path.exists(bag):

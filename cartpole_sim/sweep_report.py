@@ -33,8 +33,12 @@ def missing_models(cells) -> list[str]:
         flag = "" if c.pole_model == DEFAULT_POLE_MODEL else f" --pole-model {c.pole_model}"
         if c.sensor != "true":
             need.add((model_path(c.sensor, c.fixation), "scripts/train_perception.py"))
-        if c.controller == "sac":
-            need.add((policy_path(c.sensor, c.fixation, c.pole_model), "scripts/train_sac.py" + flag))
+        if c.controller_file:
+            need.add((c.controller_file, "the command that wrote it"))
+        elif c.controller == "sac":
+            recipe = "" if c.sac_recipe == "shipped" else " --critic z --actor-input raw --forces 0"
+            need.add((policy_path(c.sensor, c.fixation, c.pole_model, c.sac_recipe),
+                      "scripts/train_sac.py" + flag + recipe))
         elif c.controller == "hinf":
             need.add((controller_path(c.sensor, c.fixation, pole_model=c.pole_model),
                       "scripts/synthesize.py" + flag))
@@ -42,23 +46,30 @@ def missing_models(cells) -> list[str]:
 
 
 def aggregate(records: list[dict]) -> list[dict]:
-    """Pool the seeds of each (fixation, sensor, controller, pole model); add H-infinity's bound
-    and norm. Records made before the rod existed name no pole model: point mass."""
+    """Pool the seeds of each (fixation, sensor, controller, pole model, SAC recipe, label); add
+    the shipped H-infinity controller's bound and norm. Records made before the rod existed name
+    no pole model (point mass), before the recipes no recipe (the shipped one)."""
     from cartpole_control.hinf import controller_path
 
     groups: dict[tuple, list[dict]] = {}
     for r in records:
-        key = (r["fixation"], r["sensor"], r["controller"], r.get("pole_model", DEFAULT_POLE_MODEL))
+        key = (r["fixation"], r["sensor"], r["controller"], r.get("pole_model", DEFAULT_POLE_MODEL),
+               r.get("sac_recipe", "shipped"), r.get("label", ""))
         groups.setdefault(key, []).append(r)
     paper = paper_tab1()
     out = []
-    for (f, s, c, pm), recs in groups.items():
+    for (f, s, c, pm, recipe, label), recs in groups.items():
         rewards = [x for r in recs for x in r["rewards"]]
         steps, wall = sum(r["steps"] for r in recs), sum(r["steps"] / r["steps_per_s"] for r in recs)
         cell = {"fixation": f, "sensor": s, "controller": c, "pole_model": pm,
                 "seeds": sorted(r["seed"] for r in recs),
                 **score(rewards), "steps": steps, "steps_per_s": steps / wall if wall else 0.0}
-        if c == "hinf":
+        if c == "sac":
+            cell["sac_recipe"] = recipe
+        if label:
+            cell["label"] = label
+        cell["series"] = series(cell)
+        if c == "hinf" and not label:
             path = controller_path(s, f, pole_model=pm)
             with open(path) as fh:
                 rec = json.load(fh)
@@ -70,8 +81,15 @@ def aggregate(records: list[dict]) -> list[dict]:
     return out
 
 
+def series(cell: dict) -> str:
+    """The name a cell's controller goes by in tables and trends: 'hinf', 'sac', and for a SAC
+    recipe other than the shipped one or a labelled controller file 'sac (paper)', 'hinf (label)'."""
+    extra = [v for v in (cell.get("sac_recipe", "shipped"), cell.get("label", "")) if v and v != "shipped"]
+    return cell["controller"] + "".join(f" ({v})" for v in extra)
+
+
 def _get(cells, f, s, c):
-    return next((x for x in cells if x["fixation"] == f and x["sensor"] == s and x["controller"] == c), None)
+    return next((x for x in cells if x["fixation"] == f and x["sensor"] == s and series(x) == c), None)
 
 
 def trends(cells: list[dict]) -> list[dict]:
@@ -106,7 +124,7 @@ def _plant_trends(cells: list[dict]) -> list[dict]:
         return {"trend": trend, "controller": c, "checked": steps, "held": steps > 0 and not fails,
                 "exceptions": fails}
 
-    for c in sorted({x["controller"] for x in cells}):
+    for c in sorted({series(x) for x in cells}):
         if len(fixes) > 1:
             out.append(ordering("worse with lower l0", c, [
                 (f"{s}: l0 {lo}", (lo, s), f"l0 {hi}", (hi, s)) for s in sensors for hi, lo in zip(fixes, fixes[1:])]))
@@ -142,12 +160,12 @@ def markdown(cells: list[dict], checks: list[dict], meta: dict) -> str:
     if plants != [DEFAULT_POLE_MODEL]:
         lines[0] += ", plant: " + ", ".join(PLANT_LABEL[p] for p in plants)
     for x in sorted(cells, key=lambda x: (x.get("pole_model", DEFAULT_POLE_MODEL), -x["fixation"],
-                                          order[x["sensor"]], x["controller"])):
+                                          order[x["sensor"]], series(x))):
         paper = (f"{x['paper_mean_reward']:.2f} | {x['paper_success_rate']:.2f}"
                  if "paper_mean_reward" in x else "- | -")
         hinf = f"{x['bound']:.2f} / {x['hinf_T']:.2f}" if "bound" in x else ""
         sensor = x["sensor"] + ("" if x.get("pole_model", DEFAULT_POLE_MODEL) == DEFAULT_POLE_MODEL else ", rod")
-        lines.append(f"| {x['fixation']:.1f} | {sensor} | {x['controller']} | {x['mean_reward']:.2f} "
+        lines.append(f"| {x['fixation']:.1f} | {sensor} | {series(x)} | {x['mean_reward']:.2f} "
                      f"± {x['stderr']:.2f} | {x['success_rate']:.2f} | {x['p25']:.0f} / {x['p50']:.0f} / "
                      f"{x['p75']:.0f} | {paper} | {x['steps_per_s']:.0f} | {hinf} |")
     lines += ["", "± is the standard error of the mean. Paper: Tab. 1 (H-infinity entries there are "
@@ -173,17 +191,20 @@ def plot(cells: list[dict], path: str) -> None:
     plants = sorted({x.get("pole_model", DEFAULT_POLE_MODEL) for x in cells})
     for pm in plants:
         for s in SENSORS:
-            for c in PLOT_CONTROLLERS:
-                xs = sorted((x for x in cells if x["sensor"] == s and x["controller"] == c
+            names = sorted({series(x) for x in cells if x["controller"] in PLOT_CONTROLLERS},
+                           key=lambda n: (PLOT_CONTROLLERS.index(n.split(" ")[0]), n))
+            for c in names:
+                xs = sorted((x for x in cells if x["sensor"] == s and series(x) == c
                              and x.get("pole_model", DEFAULT_POLE_MODEL) == pm), key=lambda x: x["fixation"])
                 if not xs:
                     continue
                 f = [x["fixation"] for x in xs]
                 label = f"{c}, {s}" + ("" if len(plants) == 1 else f", {PLANT_LABEL[pm]}")
                 mfc = None if pm == DEFAULT_POLE_MODEL else "none"
+                fmt = styles[xs[0]["controller"]] if c in PLOT_CONTROLLERS else styles[xs[0]["controller"]][1:] + ":"
                 axes[0].errorbar(f, [x["mean_reward"] for x in xs], yerr=[x["stderr"] for x in xs],
-                                 fmt=styles[c], color=colors[s], label=label, capsize=2, mfc=mfc)
-                axes[1].plot(f, [x["success_rate"] for x in xs], styles[c], color=colors[s], label=label, mfc=mfc)
+                                 fmt=fmt, color=colors[s], label=label, capsize=2, mfc=mfc)
+                axes[1].plot(f, [x["success_rate"] for x in xs], fmt, color=colors[s], label=label, mfc=mfc)
     for ax, name in zip(axes, ("mean reward (steps survived)", "success rate")):
         ax.set_xlabel("fixation height l0 [m]")
         ax.set_ylabel(name)

@@ -28,6 +28,7 @@ shipped controllers and policies end in _rod; cells and trends are reported per 
 Examples:
   python scripts/sweep.py --fixations 1.0 0.9 0.8 0.7 --sensors true --pole-models uniform_rod --out reports/plants/rod
   python scripts/sweep.py --fixations 0.9 --sensors depth --controllers sac hinf --episodes 20
+  python scripts/sweep.py --sensors true --controllers sac --pole-models uniform_rod --sac-recipe paper --out reports/sac/paper_sweep
   python scripts/sweep.py --episodes 100 --out reports/sweep          # the paper's full grid
   python scripts/sweep.py --backend ray --address auto --out reports/sweep
 """
@@ -39,7 +40,7 @@ import os
 import sys
 
 
-from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS
+from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SAC_RECIPES, SENSORS
 from cartpole_sim.model import POLE_MODELS
 from cartpole_sim.sweep import BACKENDS, grid
 from cartpole_sim.sweep_report import missing_models, run_and_report
@@ -55,6 +56,10 @@ def main(argv=None) -> int:
                     help="what the controller sees: true z, or the CNN's estimate from a depth or RGB image")
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=["sac", "hinf"],
                     help="the controllers of each cell (default: the paper's two)")
+    ap.add_argument("--sac-recipe", choices=tuple(SAC_RECIPES), default="shipped",
+                    help="the SAC policies the sac cells run: shipped (README, SAC) or paper (Appendix F's "
+                         "protocol: the z history alone, critics on it; scripts/train_sac.py --critic z "
+                         "--actor-input raw --forces 0); named in the cell's key and the report")
     ap.add_argument("--pole-models", nargs="+", choices=POLE_MODELS, default=["point_mass"],
                     help="the plants (uniform_rod: the paper's PyBullet pole)")
     ap.add_argument("--episodes", type=int, default=100, help="episodes per cell and seed (paper: 100)")
@@ -84,7 +89,7 @@ def main(argv=None) -> int:
         ap.error("--address needs --backend ray")
     if a.fresh and a.report_only:
         ap.error("--fresh and --report-only exclude each other")
-    cells = grid(a.fixations, a.sensors, a.controllers, a.seeds, a.episodes, a.pole_models)
+    cells = grid(a.fixations, a.sensors, a.controllers, a.seeds, a.episodes, a.pole_models, a.sac_recipe)
     missing = missing_models(cells)
     if missing:
         print("sweep: shipped models missing:\n  " + "\n  ".join(missing), file=sys.stderr)
@@ -103,7 +108,7 @@ def main(argv=None) -> int:
         print(f"\nsweep: interrupted; finished cells are in {store}/cells.jsonl, rerun to resume", file=sys.stderr)
         return 130
     for x in rep["cells"]:
-        print(f"l0 {x['fixation']:.1f} {x['sensor']:>5} {x['controller']:>4} {x['pole_model']}: mean reward "
+        print(f"l0 {x['fixation']:.1f} {x['sensor']:>5} {x['series']:>4} {x['pole_model']}: mean reward "
               f"{x['mean_reward']:6.1f}, success {x['success_rate']:.2f}  (paper "
               f"{x.get('paper_mean_reward', float('nan')):.1f}, {x.get('paper_success_rate', float('nan')):.2f})",
               file=sys.stderr)

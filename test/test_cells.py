@@ -117,3 +117,17 @@ def test_the_hinf_node_refuses_a_controller_made_for_the_other_plant(tmp_path, d
                        env=graph_env(domain_id), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     assert "uniform_rod" in p.stderr and "point_mass" in p.stderr, p.stderr
+
+
+def test_a_sac_recipe_names_the_policy_train_sac_writes_for_it():
+    from cartpole_control.sac_training import TrainingConfig, policy_stem
+
+    paper = TrainingConfig(critic="z", actor_input="raw", forces=0, pole_model="uniform_rod")
+    assert sac_file("true", 1.0, "uniform_rod", "paper") == "sac_true_l0_1.00_critic-z_raw_u0_rod.zip"
+    assert os.path.basename(policy_stem("true", 1.0, paper)) + ".zip" == sac_file("true", 1.0, "uniform_rod", "paper")
+    for sensor in ("true", "depth", "rgb"):  # the paper's recipe has no force history on any sensor
+        pm = TrainingConfig(critic="z", actor_input="raw", forces=0)
+        assert os.path.basename(policy_stem(sensor, 0.8, pm)) + ".zip" == sac_file(sensor, 0.8, recipe="paper")
+    assert sac_file("rgb", 0.8, recipe="shipped") == sac_file("rgb", 0.8)
+    with pytest.raises(ValueError):
+        sac_file("true", 1.0, recipe="mine")

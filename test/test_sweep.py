@@ -180,3 +180,23 @@ def test_more_parallel_cells_than_safe_domain_ids_are_refused(tmp_path):
     with pytest.raises(ValueError, match="ROS_DOMAIN_IDs"):
         run_sweep(_cells(), str(tmp_path), workers=len(POOL) + 1)
     assert not (tmp_path / "cells.jsonl").exists()
+
+
+def test_a_sac_recipe_runs_through_the_key_the_node_parameters_and_the_report():
+    from cartpole_sim.sweep import controller_params
+    from cartpole_sim.sweep_report import aggregate, trends
+
+    cells = grid([1.0], ["true"], ["hinf", "sac"], [0], 5, sac_recipe="paper")
+    hinf, sac = cells
+    assert hinf.key == "hinf_true_l0_1.00_seed0" and controller_params(hinf) == {}
+    assert sac.key == "sac_paper_true_l0_1.00_seed0" and controller_params(sac) == {"recipe": "paper"}
+    with pytest.raises(ValueError):
+        Cell(1.0, "true", "hinf", 0, 5, sac_recipe="paper")  # a recipe is for sac cells
+    base = {"fixation": 1.0, "sensor": "true", "controller": "sac", "pole_model": "point_mass", "seed": 0,
+            "steps": 10, "steps_per_s": 100.0}
+    records = [{**base, "rewards": [500] * 4}, {**base, "sac_recipe": "paper", "rewards": [20] * 4},
+               {**base, "fixation": 0.8, "sac_recipe": "paper", "rewards": [500] * 4}]
+    got = {(x["fixation"], x["series"]): x["mean_reward"] for x in aggregate(records)}
+    assert got == {(1.0, "sac"): 500.0, (1.0, "sac (paper)"): 20.0, (0.8, "sac (paper)"): 500.0}
+    (t,) = [t for t in trends(aggregate(records)) if t["controller"] == "sac (paper)"]
+    assert not t["held"]  # the paper recipe is better at 0.8 than at 1.0: the trend is checked per recipe
