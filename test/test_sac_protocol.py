@@ -1,0 +1,44 @@
+"""SAC by the paper's protocol (cartpole_control/sac_protocol.py): the rungs, what it reads."""
+import json
+import os
+
+from cartpole_control import sac_protocol as sp
+from cartpole_control.sac_training import policy_stem
+from cartpole_sim.cells import SAC_RECIPES, sac_file
+
+
+def _write(stem, env_steps, reward, trained_on=None):
+    record = {"env_steps": env_steps, "budget": {"env_steps": 100000}, "stopped_early": None,
+              "evaluation": {"episodes": 20, "mean_reward": reward, "success_rate": reward / 500}}
+    if trained_on:
+        record["trained_on"] = {"sensor": trained_on}
+    os.makedirs(os.path.dirname(stem), exist_ok=True)
+    with open(stem + ".json", "w") as fh:
+        json.dump(record, fh)
+
+
+def test_the_ladder_runs_from_the_paper_recipe_to_the_shipped_one():
+    names = [os.path.basename(policy_stem("true", 1.0, sp.rung_config(r))) for r, _ in sp.RUNGS]
+    assert names[0] + ".zip" == sac_file("true", 1.0, recipe="paper")  # the sweep's --sac-recipe paper
+    assert names[-1] + ".zip" == sac_file("true", 1.0)  # the shipped policy
+    assert len(set(names)) == len(names) == 4
+    assert SAC_RECIPES["paper"] in names[0]
+
+
+def test_ladder_and_protocol_entries_read_the_runs_and_skip_transfers(tmp_path):
+    d = str(tmp_path)
+    _write(policy_stem("true", 1.0, sp.rung_config("paper", policy_dir=d)), 64000, 480.0)
+    _write(policy_stem("true", 1.0, sp.rung_config("+ own past forces", policy_dir=d)), 40000, 500.0)
+    _write(policy_stem("depth", 1.0, sp.rung_config("paper", policy_dir=d)), 30000, 500.0, trained_on="true")
+    ladder = sp.ladder_entries(("true", "depth"), (1.0,), policy_dir=d)
+    assert [(e["sensor"], e["rung"], e["env_steps"]) for e in ladder] == [("true", "paper", 64000),
+                                                                          ("true", "+ own past forces", 40000)]
+    table = sp.ladder_table(ladder)
+    assert "| true | 1.0 | point mass | 480.0 (0.96) at 64,000 | - | 500.0 (1.00) at 40,000 | - |" in table
+    sweep = [{"controller": "sac", "sac_recipe": "paper", "sensor": "true", "fixation": 1.0, "pole_model": "point_mass",
+              "episodes": 100, "mean_reward": 470.0, "success_rate": 0.9, "stderr": 5.0},
+             {"controller": "sac", "sensor": "true", "fixation": 1.0, "episodes": 100, "mean_reward": 500.0,
+              "success_rate": 1.0, "stderr": 0.0}]  # the shipped recipe's cell is not the paper column
+    (e,) = sp.protocol_entries(sweep, policy_dir=d)
+    assert e["env_steps"] == 64000 and e["mean_reward"] == 470.0 and e["paper_mean_reward"] == 500.0
+    assert e["critic"] == "z history" and e["trained_on"] == "true"
