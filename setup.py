@@ -13,6 +13,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", ["launch/cartpole.launch.py"]),
     ],
     package_data={"cartpole_sim": ["fastdds.xml", "foxglove_layout.json", "paper_results.json", "paper_results.md"], "cartpole_perception": ["models/*.pt", "models/*.json"],
                   "cartpole_control": ["controllers/*.json", "policies/*.zip", "policies/*.json"]},
