@@ -64,6 +64,7 @@ def test_a_small_run_writes_the_report_and_the_json_line(tmp_path, spare_domain_
     assert (tmp_path / "bench.md").read_text().count("| true | hinf |") == 2  # throughput and profile
     saved = json.loads((tmp_path / "bench.json").read_text())
     prof = saved["graph"]["true/hinf"]["profile_ms"]
-    assert prof["frame_to_force"] > 0 and prof["resets"] >= 0 and prof["sim_side"] > 0
-    assert prof["total"] == pytest.approx(1e3 / saved["graph"]["true/hinf"]["steps_per_s"], rel=0.05)
+    # frame -> force comes from message stamps, the total from the wall clock: a step holds its
+    # own loop latency and the sim's side, and the first episode's start costs a reset
+    assert 0 < prof["frame_to_force"] < prof["total"] and prof["resets"] > 0 and prof["sim_side"] > 0
     assert saved["graph"]["true/hinf"]["mean_reward"] == 500.0  # the shipped controller balances

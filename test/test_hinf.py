@@ -57,10 +57,12 @@ def test_gamma_is_near_optimal():
     P = hs.generalized_plant(m, 5e-3)
     cl = hs.lft_lower(P, d.K)
     assert hs.is_stable(cl) and hs.hinf_norm(cl) <= d.gamma * (1 + 1e-6)
-    K = hs._sb10dd(P, 0.98 * d.gamma)
-    if K is not None:
-        cl2 = hs.lft_lower(P, K)
-        assert not hs.is_stable(cl2) or hs.hinf_norm(cl2) > 0.98 * d.gamma
+    below = hs._sb10dd(P, 0.98 * d.gamma)  # None: SB10DD finds no controller at that level
+    assert below is None or not hs.is_stable(hs.lft_lower(P, below)) \
+        or hs.hinf_norm(hs.lft_lower(P, below)) > 0.98 * d.gamma
+    above = hs._sb10dd(P, 1.02 * d.gamma)  # and 2% above the bisection's gamma one exists
+    assert above is not None and hs.is_stable(hs.lft_lower(P, above))
+    assert hs.hinf_norm(hs.lft_lower(P, above)) <= 1.02 * d.gamma * (1 + 1e-6)
 
 
 def test_hinf_norm_matches_a_closed_form():
