@@ -25,6 +25,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
+
+from cartpole_sim.result_store import display_path
 from tqdm import tqdm
 
 from .cnn import DEFAULT_ARCH, SPECS, FixationCNN, preprocess
@@ -164,7 +166,7 @@ def train(dataset_dir: str, out_path: str, cfg: TrainConfig = TrainConfig(), pro
     rmse = float(np.sqrt(_mse(net, x[test_idx], y[test_idx], 512, device)))
     z_range = float(z.max() - z.min())
     meta = {"modality": modality, "fixation_m": settings["fixation_m"], "arch": spec.to_dict(),
-            "dataset": os.path.abspath(dataset_dir), "dataset_size": int(len(y)),
+            "dataset": display_path(dataset_dir), "dataset_size": int(len(y)),
             "train_size": int(len(tr)), "config": asdict(cfg), "epochs_run": len(state["curve"]),
             "image_passes": int(len(state["curve"]) * len(tr)), "best_val_mse": state["best"],
             "test_rmse_mm": rmse * 1e3, "test_nrmse_percent": 100 * rmse / z_range,

@@ -128,3 +128,10 @@ class ResultStore:
 
     def __len__(self) -> int:
         return len(self.rows)
+
+
+def display_path(path: str) -> str:
+    """`path` relative to the repository when inside it (what committed reports and metadata
+    record: no machine's absolute paths), else as given."""
+    full = os.path.abspath(path)
+    return os.path.relpath(full, REPO_ROOT) if full.startswith(REPO_ROOT + os.sep) else path

@@ -17,6 +17,7 @@ import numpy as np
 from .cells import DEFAULT_POLE_MODEL, PLANT_LABEL, SENSORS
 from .episode import score
 from .paper import paper_tab1
+from .result_store import display_path
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PLOT_CONTROLLERS = ("sac", "hinf")
@@ -287,7 +288,7 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, backend: st
     meta = {"command": command, "episodes": cells[0].episodes if cells else 0,
             "seeds": sorted({c.seed for c in cells}), "backend": backend, "wall_s": time.monotonic() - t0,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
-            "store": store.path}
+            "store": display_path(store.path)}
     previous = os.path.join(out_dir, "summary.json")
     if report_only and os.path.exists(previous):
         with open(previous) as f:

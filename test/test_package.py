@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = ("sim_node", "perception_node", "zero_controller", "lqr_controller", "hinf_controller",
@@ -75,3 +76,18 @@ print(json.dumps(rep["cells"]))
     assert cell["episodes"] == 2 and cell["mean_reward"] == 500.0, cell
     assert cell["paper_mean_reward"] == 380.44 and cell["hinf_controller"]  # package data read
     assert (work / "out" / "tab1.md").is_file() and not (tmp_path / "out").exists()
+
+
+def test_committed_reports_and_metadata_hold_no_absolute_paths_of_this_checkout():
+    from cartpole_sim.result_store import REPO_ROOT, display_path
+
+    assert display_path(os.path.join(REPO_ROOT, "runs", "x.jsonl")) == os.path.join("runs", "x.jsonl")
+    assert display_path("/elsewhere/x") == "/elsewhere/x"
+    tracked = subprocess.run(["git", "ls-files", "reports", "cartpole_perception/models", "cartpole_control/controllers",
+                              "cartpole_control/policies", "docs", "README.md"], cwd=REPO_ROOT,
+                             capture_output=True, text=True).stdout.split()
+    if not tracked:
+        pytest.skip("not a git checkout")
+    texts = [p for p in tracked if p.endswith((".json", ".md", ".csv"))]
+    found = [p for p in texts if REPO_ROOT in open(os.path.join(REPO_ROOT, p), errors="replace").read()]
+    assert found == [], f"absolute paths of {REPO_ROOT} in {found[:5]}"
