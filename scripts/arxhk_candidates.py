@@ -23,7 +23,7 @@ import sys
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS; the package is imported after parsing
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS),
                     help="observations (default: all three)")
@@ -34,6 +34,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", default=None,
                     help="resumable rows (default: runs/control/arxhk_candidates.jsonl, not committed)")
     ap.add_argument("--json", action="store_true", help="print the rows as a JSON list as the last line")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.datasets < 1:
         ap.error("--datasets must be at least 1")

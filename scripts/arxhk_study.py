@@ -35,7 +35,7 @@ def cell(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"l0 of {text!r} is not a number") from None
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cells", type=cell, nargs="+", default=None,
                     help="<sensor>:<l0> cells (default: true:1.0 true:0.8 depth:1.0)")
@@ -47,6 +47,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", default=None,
                     help="resumable rows (default: runs/control/arxhk_study.jsonl, not committed)")
     ap.add_argument("--json", action="store_true", help="print the rows as a JSON list as the last line")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.datasets < 1 or a.episodes < 1:
         ap.error("--datasets and --episodes must be at least 1")

@@ -19,19 +19,23 @@ import argparse
 import os
 import sys
 
-from cartpole_sim.bags.summary import describe
 
-
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bag", help="bag directory (or .mcap file)")
     ap.add_argument("--repair", action="store_true", help="rebuild a killed recorder's bag")
     ap.add_argument("--episodes", action="store_true", help="list every episode")
     ap.add_argument("--json", action="store_true", help="end with one JSON line")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    a = build_parser().parse_args(argv)
     if not os.path.exists(a.bag):
         print(f"bag_info: {a.bag} does not exist", file=sys.stderr)
         return 2
+    from cartpole_sim.bags.summary import describe  # after parsing: it imports the MCAP and ROS readers
+
     try:
         for line in describe(a.bag, fix=a.repair, episodes=a.episodes, json_line=a.json):
             print(line)

@@ -23,21 +23,35 @@ import json
 import os
 import sys
 
-from cartpole_control.basis_study import BASES, basis_document, basis_rows, tab2_angles
-from cartpole_control.weight_selection import chosen_weights
+# cartpole_control.basis_study.BASES (test/test_scripts_cli.py checks the copy); the package is
+# imported after parsing, so that --help needs neither python-control nor torch
+BASES = ("physical", "modal", "observable", "reachable")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7],
+                    help="l0 [m], each in (0, 1] (default: 1.0 0.9 0.8 0.7)")
+    ap.add_argument("--bases", nargs="+", choices=BASES, default=list(BASES),
+                    help="the state bases to design in: physical (h, h', theta, theta') or python-control's "
+                         "modal, observable and reachable forms (default: all four)")
+    ap.add_argument("--iterations", type=int, default=10, help="bisection steps on [0, 15 deg] (Tab. 2: 10)")
+    ap.add_argument("--out", default="reports/control",
+                    help="where basis.md and basis.json go; Tab. 2's angles are read from its results.json "
+                         "(default: reports/control)")
+    return ap
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7])
-    ap.add_argument("--bases", nargs="+", choices=BASES, default=list(BASES))
-    ap.add_argument("--iterations", type=int, default=10, help="bisection steps on [0, 15 deg] (Tab. 2: 10)")
-    ap.add_argument("--out", default="reports/control")
+    ap = build_parser()
     a = ap.parse_args(argv)
     if any(not 0 < f <= 1.0 for f in a.fixations):
         ap.error("fixations must be in (0, 1]")
     if a.iterations < 1:
         ap.error("--iterations must be >= 1")
+    from cartpole_control.basis_study import basis_document, basis_rows, tab2_angles
+    from cartpole_control.weight_selection import chosen_weights
+
     eps, nu = chosen_weights()
     weights = {"true z": (eps["true"], nu["true"]), "images": (eps["depth"], nu["depth"])}
     if (eps["rgb"], nu["rgb"]) != weights["images"]:

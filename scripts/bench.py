@@ -37,29 +37,45 @@ import argparse
 import os
 import sys
 
-from cartpole_sim.bench import BenchSpec, run
-from cartpole_sim.cells import CONTROLLERS, SENSORS
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# copies of cartpole_sim.cells.SENSORS and CONTROLLERS (test/test_scripts_cli.py checks them); the
+# package is imported after parsing, so that --help needs neither ROS nor PyBullet
+SENSORS = ("true", "depth", "rgb")
+CONTROLLERS = ("hinf", "sac")
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixation", type=float, default=1.0)
-    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS))
-    ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
+    ap.add_argument("--fixation", type=float, default=1.0, help="l0 [m] of every measurement (default: 1.0)")
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS),
+                    help="observations of the cells of (a) and (b) (default: all three)")
+    ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
+                    help="controllers of the cells of (a) and (b) (default: both)")
     ap.add_argument("--episodes", type=int, default=20, help="episodes per cell, graph and in-process")
     ap.add_argument("--stage-calls", type=int, default=500, help="calls per stage timing")
     ap.add_argument("--realtime-steps", type=int, default=10_000, help="0 skips (d)")
-    ap.add_argument("--realtime-sensor", choices=SENSORS, default="depth")
+    ap.add_argument("--realtime-sensor", choices=SENSORS, default="depth",
+                    help="the observation of the realtime run (d) (default: depth)")
     ap.add_argument("--memory-steps", type=int, default=100_000, help="0 skips (e)")
-    ap.add_argument("--memory-sensor", choices=SENSORS, default="depth")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--memory-sensor", choices=SENSORS, default="depth",
+                    help="the observation of the memory run (e) (default: depth)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of the initial states of (a) and (b); (d) uses seed + 1, (e) seed + 2 (default: 0)")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID of the graphs (default: a free one for each; one another graph holds fails)")
-    ap.add_argument("--out", default=os.path.join(ROOT, "reports", "bench"))
-    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--out", default=os.path.join(ROOT, "reports", "bench"),
+                    help="where bench.json and bench.md go (default: reports/bench)")
+    ap.add_argument("--json", action="store_true",
+                    help="end with one JSON line: graph_steps_per_s, inprocess_steps_per_s, realtime_missed, "
+                         "latency_ms_p99 and memory_growth_percent")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
+    from cartpole_sim.bench import BenchSpec, run
+
     try:
         spec = BenchSpec(fixation_m=a.fixation, sensors=a.sensors, controllers=a.controllers, episodes=a.episodes,
                          stage_calls=a.stage_calls, realtime_steps=a.realtime_steps,

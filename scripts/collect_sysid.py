@@ -20,34 +20,46 @@ import json
 import os
 import sys
 
-
-from tqdm import tqdm
-
-from cartpole_control.sysid.collection import collect_cell
-from cartpole_sim.cells import add_cell_arguments
-from cartpole_sim.graph import GraphError
-from cartpole_sim.model import POLE_MODELS
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# copies of cartpole_sim.cells.SENSORS and cartpole_sim.model.POLE_MODELS (test/test_scripts_cli.py
+# checks them); the package is imported after parsing, so that --help needs no ROS
+SENSORS = ("true", "depth", "rgb")
+POLE_MODELS = ("point_mass", "uniform_rod")
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_cell_arguments(ap)
+    # cartpole_sim.cells.add_cell_arguments(ap), with help (test/test_scripts_cli.py checks they agree)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0], help="l0 [m]")
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"],
+                    help="the cells' observations: true z, or the shipped CNN's estimate from a depth or RGB "
+                         "image (default: true)")
     ap.add_argument("--episodes", type=int, default=3000, help="runs per cell (paper: 3,000)")
     ap.add_argument("--part-episodes", type=int, default=250, help="episodes per recorded part")
     ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",
                     help="the simulated pole (uniform_rod: the paper's PyBullet plant); rod cells are "
                          "recorded to OUT/<sensor>_l0_<l0>_rod/")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default=os.path.join(ROOT, "bags", "sysid"))
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of the recordings: part k of a cell runs from seed * 100003 + k (default: 0)")
+    ap.add_argument("--out", default=os.path.join(ROOT, "bags", "sysid"),
+                    help="where the cells are recorded, OUT/<sensor>_l0_<l0>/part_<k>/ (default: bags/sysid)")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID of the graphs (default: a free one for each; one another graph holds fails)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.episodes < 1 or a.part_episodes < 1:
         ap.error("--episodes and --part-episodes must be >= 1")
     if any(not 0 < f <= 1.0 for f in a.fixations):
         ap.error("fixations must be in (0, 1]")
+    from tqdm import tqdm
+
+    from cartpole_control.sysid.collection import collect_cell
+    from cartpole_sim.graph import GraphError
+
     cells = [(f, s) for f in a.fixations for s in a.sensors]
     command = " ".join(["python", "scripts/collect_sysid.py"] + (argv if argv is not None else sys.argv[1:]))
     results = []

@@ -59,28 +59,38 @@ import json
 import os
 import sys
 
-from cartpole_control.cell_data import SYSID_ROOT, MissingData
-from cartpole_control.control_report import ReportPlan, default_out, run_report
-from cartpole_control.ident_check import IO_METHODS
-from cartpole_control.noise_study import NOISE_SIGMAS_M
-from cartpole_control.result_cache import CACHE_DIR
-from cartpole_control.sample_complexity import BUDGETS
-from cartpole_control.weight_selection import WEIGHTS_FILE
-from cartpole_sim.cells import SENSORS
-from cartpole_sim.model import POLE_MODELS
+# Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
+# package is imported after parsing, so that --help needs neither python-control nor torch.
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SYSID_ROOT = os.path.join(ROOT, "bags", "sysid")  # cartpole_control.cell_data.SYSID_ROOT
+DEFAULT_OUT = os.path.join(ROOT, "reports", "control")  # cartpole_control.control_report.default_out()
+IO_METHODS = ("arxhk", "n4sid")  # cartpole_control.ident_check.IO_METHODS
+NOISE_SIGMAS_M = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.013)  # cartpole_control.noise_study.NOISE_SIGMAS_M
+CACHE_DIR = os.path.join(ROOT, "runs", "control")  # cartpole_control.result_cache.CACHE_DIR
+BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # cartpole_control.sample_complexity.BUDGETS
+# cartpole_control.weight_selection.WEIGHTS_FILE
+WEIGHTS_FILE = os.path.join(ROOT, "cartpole_control", "controllers", "epsilon.json")
+SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
 
 PAPER_WEIGHTS_FILE = os.path.join(os.path.dirname(WEIGHTS_FILE), "paper_weights.json")
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7])
-    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"])
-    ap.add_argument("--budgets", type=int, nargs="+", default=list(BUDGETS))
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7],
+                    help="l0 [m] of every section (default: 1.0 0.9 0.8 0.7)")
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"],
+                    help="the observations Tab. 2's full-state controllers and the closed-loop noise runs are "
+                         "tested with, and Fig. 4's data unless --fig4-sensors (default: true)")
+    ap.add_argument("--budgets", type=int, nargs="+", default=list(BUDGETS),
+                    help="Fig. 4's identification budgets in samples (default: Appendix E's 100 1000 5000 10000 "
+                         "15000 20000)")
     ap.add_argument("--datasets", type=int, default=7, help="random datasets per budget (paper: 7)")
     ap.add_argument("--iterations", type=int, default=10, help="bisection steps (15 deg / 2^k)")
-    ap.add_argument("--bags-root", default=SYSID_ROOT)
-    ap.add_argument("--out", default=None, help=f"default: {os.path.relpath(default_out())} "
+    ap.add_argument("--bags-root", default=SYSID_ROOT,
+                    help="the recorded bags, collect_sysid.py's output (default: bags/sysid)")
+    ap.add_argument("--out", default=None, help=f"default: {os.path.relpath(DEFAULT_OUT)} "
                                                 "(reports/control_rod for the uniform rod)")
     ap.add_argument("--cache", default=os.path.join(CACHE_DIR, "cache.jsonl"),
                     help="resumable results, keyed on code and input (default under runs/, gitignored)")
@@ -90,7 +100,8 @@ def main(argv=None) -> int:
                     help="(epsilon, nu) per perception and plant, as epsilon.json (default: the chosen ones, "
                          f"{os.path.relpath(WEIGHTS_FILE)}); the paper's: "
                          f"{os.path.relpath(PAPER_WEIGHTS_FILE)}")
-    ap.add_argument("--skip-fig4", action="store_true")
+    ap.add_argument("--skip-fig4", action="store_true",
+                    help="leave Fig. 4 (the sample-complexity designs) out, and the bags only it reads")
     ap.add_argument("--fig4-sensors", nargs="+", choices=SENSORS, default=None,
                     help="the data Fig. 4 identifies on (default: --sensors); each image panel costs "
                          "about 670 designs")
@@ -98,13 +109,24 @@ def main(argv=None) -> int:
                     help="identification methods on the sample-complexity plot (paper: ARXHK)")
     ap.add_argument("--noise-sigmas", type=float, nargs="*", default=list(NOISE_SIGMAS_M),
                     help="noise study: white-noise std on z [m] (none: skip the study)")
-    ap.add_argument("--noise-datasets", type=int, default=5)
+    ap.add_argument("--noise-datasets", type=int, default=5,
+                    help="noise study: random 20,000-sample datasets per sigma and method (default: 5)")
     ap.add_argument("--noise-episodes", type=int, default=20, help="closed-loop noise: episodes per sigma")
-    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--json", action="store_true",
+                    help="print the designs as a JSON list as the last stdout line (fixation, sensor, method, "
+                         "samples, gamma, hinf_T, bound, max_angle_deg, ...)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if not os.path.isfile(a.weights):
         ap.error(f"--weights: no such file: {a.weights}")
     import torch
+
+    from cartpole_control.cell_data import MissingData
+    from cartpole_control.control_report import ReportPlan, run_report
 
     torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend (see Perception)
     plan = ReportPlan(a.fixations, a.sensors, a.budgets, a.datasets, a.iterations, a.bags_root, a.out, a.cache,

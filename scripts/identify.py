@@ -22,20 +22,18 @@ import json
 import os
 import sys
 
-import numpy as np
-
-from cartpole_control.design import METHODS, identify
-from cartpole_control.limits import poles_and_zeros
-from cartpole_control.sysid.arxhk import VARIANTS
-from cartpole_control.sysid.trajectories import from_bags, total_samples
-from cartpole_sim.cells import cell_name, parse_cell_name
-from cartpole_sim.model import POLE_MODELS, CartpoleParams
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
+# package is imported after parsing, so that --help needs neither python-control nor torch.
+METHODS = ("fullstate", "arxhk", "n4sid")  # cartpole_control.design.METHODS
+VARIANTS = ("okid", "appendix_b", "integrators")  # cartpole_control.sysid.arxhk.VARIANTS; the first is the default
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
 
 
 def bag_cell(path: str) -> tuple[str, str | None]:
     """(sensor or bag name, pole model or None) from a collect_sysid.py cell directory's name."""
+    from cartpole_sim.cells import parse_cell_name
+
     name = os.path.basename(os.path.normpath(path))
     try:
         sensor, _, pole = parse_cell_name(name)
@@ -49,23 +47,38 @@ def fmt(roots) -> str:
                     else f"{complex(r).real:+.4f}" for r in roots)
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--bags", nargs="+", required=True, help="bag directories or collect_sysid.py cells")
     ap.add_argument("--fixation", type=float, required=True, help="l0 of the recording [m]")
-    ap.add_argument("--method", choices=METHODS, default="arxhk")
+    ap.add_argument("--method", choices=METHODS, default="arxhk", help="identification method (default: arxhk)")
     ap.add_argument("--samples", type=int, nargs="+", default=[20000], help="sample budgets")
     ap.add_argument("--datasets", type=int, default=1, help="random datasets per budget (paper: 7)")
     ap.add_argument("--pole-model", choices=POLE_MODELS, default=None,
                     help="the plant of the analytic poles and zeros (default: the one the bags' cell names)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="dataset k's trajectories are drawn with seed --seed + k (default: 0)")
     ap.add_argument("--arxhk-variant", choices=VARIANTS, default=VARIANTS[0],
                     help="ARXHK's route (cartpole_control/sysid/arxhk.py): okid, the plant's Markov "
                          "parameters, or appendix_b, the paper's appendix as written (default: %(default)s)")
-    ap.add_argument("--out", default=os.path.join(ROOT, "data", "sysid_models"))
+    ap.add_argument("--out", default=os.path.join(ROOT, "data", "sysid_models"),
+                    help="where the models' JSON files go (default: data/sysid_models)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if any(s < 1 for s in a.samples) or a.datasets < 1:
         ap.error("--samples and --datasets must be >= 1")
+    import numpy as np
+
+    from cartpole_control.design import identify
+    from cartpole_control.limits import poles_and_zeros
+    from cartpole_control.sysid.trajectories import from_bags, total_samples
+    from cartpole_sim.cells import cell_name
+    from cartpole_sim.model import CartpoleParams
+
     try:
         trajs = from_bags(a.bags)
     except FileNotFoundError as e:

@@ -17,8 +17,10 @@ import argparse
 import json
 import sys
 
-from cartpole_control.limits import DISCRETIZATIONS, limits_table
-from cartpole_sim.model import POLE_MODELS
+# Copies of the package's constants (test/test_scripts_cli.py checks them); the package is imported
+# after parsing, so that --help needs no python-control.
+DISCRETIZATIONS = ("euler", "zoh")  # cartpole_control.limits.DISCRETIZATIONS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
 
 
 def fmt(values) -> str:
@@ -28,16 +30,27 @@ def fmt(values) -> str:
     return "[" + ", ".join(out) + "]"
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3])
-    ap.add_argument("--pole-models", nargs="+", choices=POLE_MODELS, default=["point_mass"])
-    ap.add_argument("--discretizations", nargs="+", choices=DISCRETIZATIONS, default=list(DISCRETIZATIONS))
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3],
+                    help="l0 [m], each in (0, 1] (default: 1.0 down to 0.3 in steps of 0.1)")
+    ap.add_argument("--pole-models", nargs="+", choices=POLE_MODELS, default=["point_mass"],
+                    help="the plants: point_mass (the paper's theory) and/or uniform_rod (its PyBullet pole) "
+                         "(default: point_mass)")
+    ap.add_argument("--discretizations", nargs="+", choices=DISCRETIZATIONS, default=list(DISCRETIZATIONS),
+                    help="euler (the paper's) and/or zoh (the exact zero-order hold) (default: both)")
     ap.add_argument("--json", action="store_true", help="end with one JSON line")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     bad = [f for f in a.fixations if not 0 < f <= 1.0]
     if bad:
         ap.error(f"fixations must be in (0, 1], got {bad}")
+    from cartpole_control.limits import limits_table
+
     rows = limits_table(a.fixations, a.pole_models, a.discretizations)
     print(f"{'l0':>5}  {'pole':<11} {'disc':<5} {'bound':>8}  poles / zeros")
     for r in rows:

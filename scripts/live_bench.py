@@ -20,22 +20,25 @@ import argparse
 import os
 import sys
 
-from cartpole_sim.cells import SENSORS
-from cartpole_sim.graph import CONTROLLERS
-from cartpole_sim.live_bench import CLIENT_TOPICS, LiveBenchSpec, run
-
 CLIENT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "live_client.py")
+# Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
+# after parsing, so that --help needs no ROS.
+SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
+CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac")  # the keys of cartpole_sim.graph.CONTROLLERS
+CLIENT_TOPICS = ("depth", "layout", "all")  # the keys of cartpole_sim.live_bench.CLIENT_TOPICS
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--controller", choices=sorted(CONTROLLERS), default="hinf")
-    ap.add_argument("--sensor", choices=SENSORS, default="depth")
+    ap.add_argument("--controller", choices=sorted(CONTROLLERS), default="hinf",
+                    help="the graph's controller (default: hinf)")
+    ap.add_argument("--sensor", choices=SENSORS, default="depth", help="what perception sees (default: depth)")
     ap.add_argument("--images", choices=("depth", "both"), default="depth",
                     help="images the sim renders (depth at least: the client receives depth images)")
-    ap.add_argument("--fixation", type=float, default=1.0)
-    ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fixation", type=float, default=1.0, help="l0 [m] (default: 1.0)")
+    ap.add_argument("--episodes", type=int, default=20, help="episodes per run (default: 20)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of the initial states, the same in every run (default: 0)")
     ap.add_argument("--runs", type=int, default=3, help="runs of each kind, interleaved")
     ap.add_argument("--client", choices=sorted(CLIENT_TOPICS), default="depth",
                     help="what the connected client subscribes to (default depth: the depth images)")
@@ -44,7 +47,14 @@ def main(argv=None) -> int:
                     help="ROS_DOMAIN_ID of the graph (default: a free one; one another graph holds fails)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per run")
     ap.add_argument("--json", action="store_true", help="print the result as one JSON line last")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
+    from cartpole_sim.live_bench import LiveBenchSpec, run
+
     try:
         spec = LiveBenchSpec(controller=a.controller, sensor=a.sensor, images=a.images, fixation_m=a.fixation,
                              episodes=a.episodes, seed=a.seed, runs=a.runs, client=a.client,

@@ -25,13 +25,11 @@ import argparse
 import json
 import sys
 
-from cartpole_sim.live_client import receive
 
-
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--host", default="127.0.0.1")
-    ap.add_argument("--port", type=int, default=8765)
+    ap.add_argument("--host", default="127.0.0.1", help="the live view's host (default: 127.0.0.1)")
+    ap.add_argument("--port", type=int, default=8765, help="its WebSocket port, 1-65535 (default: 8765)")
     ap.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
                     help="subscribe to these channels only (default: every advertised channel)")
     ap.add_argument("--duration", type=float, default=10.0, help="seconds to receive after connecting")
@@ -40,11 +38,18 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, metavar="FILE", help="write every message, decoded, as JSON lines")
     ap.add_argument("--no-decode", action="store_true", help="with --out: topic and log time only")
     ap.add_argument("--slow", action="store_true", help="subscribe, then never read (a client falling behind)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if not 1 <= a.port <= 65535:
         ap.error(f"--port must be in [1, 65535], got {a.port}")
     if a.duration <= 0 or a.connect_timeout < 0:
         ap.error("--duration must be > 0 and --connect-timeout >= 0")
+    from cartpole_sim.live_client import receive
+
     try:
         summary = receive(a.host, a.port, a.topics, a.duration, a.connect_timeout, a.out,
                           decode=not a.no_decode, slow=a.slow)

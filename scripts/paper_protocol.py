@@ -31,7 +31,7 @@ SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS; the package is
 PIPELINES = ("paper", "orders")  # cartpole_control.paper_protocol.PIPELINES (tested to agree)
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS), help="observations (default: all)")
     ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7], help="l0 [m]")
@@ -47,6 +47,11 @@ def main(argv=None) -> int:
                     "(default: runs/paper_protocol, not committed)")
     ap.add_argument("--report-only", action="store_true",
                     help="write the report from what --runs holds (designs are still made if missing; no graph runs)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.datasets < 1 or a.episodes < 1 or a.workers < 1:
         ap.error("--datasets, --episodes and --workers must be at least 1")

@@ -28,23 +28,32 @@ import argparse
 import os
 import sys
 
-from cartpole_perception.report import ReportSpec, run
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7])
-    ap.add_argument("--modalities", nargs="+", choices=("depth", "rgb"), default=["depth", "rgb"])
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0, 0.9, 0.8, 0.7],
+                    help="l0 [m] of the shipped models to report (default: 1.0 0.9 0.8 0.7)")
+    ap.add_argument("--modalities", nargs="+", choices=("depth", "rgb"), default=["depth", "rgb"],
+                    help="the shipped models' images (default: both)")
     ap.add_argument("--images", type=int, default=2000, help="fresh evaluation poses per model")
     ap.add_argument("--episodes", type=int, default=4, help="closed-loop true-z H-infinity episodes per model")
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2],
                     help="also time inference on these torch thread counts (the node uses 1)")
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "perception"),
                     help="writes table.md, results.json, error_maps.png, error_closed_loop.png here")
-    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--json", action="store_true",
+                    help="end with one JSON line: the list of rows (fixation, modality, nrmse_percent, rmse_mm, "
+                         "infer_ms, ...)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
+    from cartpole_perception.report import ReportSpec, run  # after parsing: it imports torch and PyBullet
+
     try:
         spec = ReportSpec(fixations=a.fixations, modalities=a.modalities, images=a.images, episodes=a.episodes,
                           threads=a.threads)

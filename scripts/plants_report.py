@@ -25,34 +25,43 @@ import json
 import os
 import sys
 
-
-from cartpole_control.plant_comparison import perception_error_by_plant, write_report
-from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SENSORS
-from cartpole_sim.sweep import grid
-from cartpole_sim.sweep_report import missing_models, run_and_report
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# copies of cartpole_sim.cells.CONTROLLERS, FIXATIONS and SENSORS (test/test_scripts_cli.py checks
+# them); the package is imported after parsing, so that --help needs neither ROS nor python-control
+CONTROLLERS = ("hinf", "sac")
+FIXATIONS = (1.0, 0.9, 0.8, 0.7)
+SENSORS = ("true", "depth", "rgb")
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--point-mass", default=os.path.join("reports", "sweep", "results.json"),
                     help="the point-mass sweep's results.json (scripts/sweep.py --out reports/sweep)")
     ap.add_argument("--rod", default=os.path.join("reports", "plants", "rod", "results.json"),
                     help="the rod sweep's results.json")
-    ap.add_argument("--out", default=os.path.join("reports", "plants"))
+    ap.add_argument("--out", default=os.path.join("reports", "plants"),
+                    help="where plants.md, plants.json and plants.png go (default: reports/plants)")
     ap.add_argument("--run", action="store_true", help="run the rod sweep's missing cells first")
     ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true", "depth"],
                     help="--run: the rod sweep's observations")
-    ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS))
-    ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS),
+                    help="--run and --perception-episodes: l0 [m] (default: the paper's 1.0 0.9 0.8 0.7)")
+    ap.add_argument("--episodes", type=int, default=100, help="--run: episodes per rod cell (default: 100)")
+    ap.add_argument("--workers", type=int, default=None, help="--run: cells at once (default: CPUs)")
     ap.add_argument("--store", default=None, metavar="DIR",
                     help="--run: where the rod cells are kept (default runs/sweep/plants_rod)")
     ap.add_argument("--perception-episodes", type=int, default=0,
                     help="also measure the depth CNN's error along this many balancing episodes of each "
                          "plant and l0 (0: keep the figures of an earlier plants.json)")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    a = build_parser().parse_args(argv)
+    from cartpole_control.plant_comparison import perception_error_by_plant, write_report
+    from cartpole_sim.sweep import grid
+    from cartpole_sim.sweep_report import missing_models, run_and_report
+
     rod_out = os.path.dirname(a.rod)
     store = a.store or os.path.join(ROOT, "runs", "sweep", "plants_rod")
     command = " ".join(["python", "scripts/plants_report.py"] + (argv if argv is not None else sys.argv[1:]))

@@ -34,15 +34,14 @@ import json
 import os
 import sys
 
-from cartpole_sim.cells import SENSORS
-from cartpole_sim.domains import introspect_hint
-from cartpole_sim.graph import (CONTROLLERS, DomainInUse, GraphError, GraphInterrupted, GraphSpec,
-                                raise_on_signals, run_graph)
-from cartpole_sim.live_view import PortInUse, check_port_free
-from cartpole_sim.model import POLE_MODELS
+# Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
+# after parsing, so that --help needs no ROS.
+SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
+CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac")  # the keys of cartpole_sim.graph.CONTROLLERS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--controller", choices=sorted(CONTROLLERS), default="lqr",
                     help="zero: 0 N on every fixation; lqr: oracle LQR on the true joint states; hinf: the "
@@ -51,9 +50,13 @@ def main(argv=None) -> int:
     ap.add_argument("--sensor", choices=SENSORS, default="true",
                     help="what perception sees; depth/rgb also make the sim render those images")
     ap.add_argument("--fixation", type=float, default=1.0, help="fixation height l0 in (0, 1] m")
-    ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass")
+    ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",
+                    help="the simulated pole: point_mass (the paper's theory) or uniform_rod (the paper's "
+                         "PyBullet pole) (default: point_mass)")
     ap.add_argument("--episodes", type=int, default=5, help="episodes to run (>= 1)")
-    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                    help="lockstep: the sim steps when the force answering its frame arrives; realtime: it "
+                         "steps on a 50 Hz wall clock, holding the latest force (default: lockstep)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the initial states")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID for the graph, 0-101 (default: a free one, printed); one another "
@@ -84,6 +87,11 @@ def main(argv=None) -> int:
                     help="--live: forward camera images at most this often per topic (default 30; 0: "
                          "every frame); the rest are counted as throttled")
     ap.add_argument("--quiet", action="store_true", help="hide the nodes' log lines")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.episodes < 1:
         ap.error("--episodes must be >= 1")
@@ -101,6 +109,10 @@ def main(argv=None) -> int:
         ap.error(f"--domain-id must be in [0, 101] (the ids ROS 2 documents as safe on Linux), got {a.domain_id}")
     if a.shared_domain and a.domain_id is None:
         ap.error("--shared-domain needs --domain-id")
+    from cartpole_sim.domains import introspect_hint
+    from cartpole_sim.graph import DomainInUse, GraphError, GraphInterrupted, GraphSpec, raise_on_signals, run_graph
+    from cartpole_sim.live_view import PortInUse, check_port_free
+
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,
                      domain_id=a.domain_id, shared_domain=a.shared_domain, rt_priority=a.rt_priority, bag=a.bag,

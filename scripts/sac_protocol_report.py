@@ -21,10 +21,15 @@ import os
 import sys
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sweeps", nargs="*", default=[], help="results.json of --sac-recipe paper sweeps")
     ap.add_argument("--out", default=None, help="where the report goes (default: reports/sac)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     missing = [p for p in a.sweeps if not os.path.exists(p)]
     if missing:

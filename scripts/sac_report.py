@@ -18,18 +18,30 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
-from cartpole_control.sac import POLICY_DIR
-from cartpole_control.sac_report import ABLATION_DIR, REPORT_DIR, MissingPolicies, write_report
+# Copies of the package's paths (test/test_scripts_cli.py checks them); the package is imported
+# after parsing, so that --help needs no SciPy.
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+POLICY_DIR = os.path.join(ROOT, "cartpole_control", "policies")  # cartpole_control.sac.POLICY_DIR
+REPORT_DIR = os.path.join(ROOT, "reports", "sac")  # cartpole_control.sac_report.REPORT_DIR
+ABLATION_DIR = os.path.join(ROOT, "reports", "sac_ablation")  # cartpole_control.sac_report.ABLATION_DIR
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=REPORT_DIR, help="where sac.md and curves.png go (default: reports/sac)")
+    ap.add_argument("--ablation-dir", default=ABLATION_DIR,
+                    help="the ablation runs whose rows the report adds, if present (default: reports/sac_ablation)")
+    ap.add_argument("--json", action="store_true", help="print the rows as a JSON list as the last stdout line")
+    return ap
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=REPORT_DIR)
-    ap.add_argument("--ablation-dir", default=ABLATION_DIR)
-    ap.add_argument("--json", action="store_true")
-    a = ap.parse_args(argv)
+    a = build_parser().parse_args(argv)
+    from cartpole_control.sac_report import MissingPolicies, write_report
+
     try:
         lines, rows = write_report(a.out, POLICY_DIR, a.ablation_dir)
     except MissingPolicies as e:

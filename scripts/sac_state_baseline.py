@@ -17,21 +17,32 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
-from cartpole_control.sac_state_baseline import OUT_DIR, check_budget, train_state_baseline
+# cartpole_control.sac_state_baseline.OUT_DIR (test/test_scripts_cli.py checks the copy); the package
+# is imported after parsing, so that --help needs neither torch nor stable-baselines3
+OUT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "sac_state")
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fixation", type=float, default=1.0,
                     help="l0 (only the episode's geometry: the state is seen whole)")
-    ap.add_argument("--steps", type=int, default=20_000)
-    ap.add_argument("--batch-size", type=int, default=64)
-    ap.add_argument("--eval-episodes", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default=OUT_DIR)
+    ap.add_argument("--steps", type=int, default=20_000, help="env steps of training (default: 20000)")
+    ap.add_argument("--batch-size", type=int, default=64, help="SAC minibatch (default: 64)")
+    ap.add_argument("--eval-episodes", type=int, default=20,
+                    help="deterministic evaluation episodes, from seed + 10,000 (default: 20)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the training (default: 0)")
+    ap.add_argument("--out", default=OUT_DIR, help="where episodes.csv goes (default: data/sac_state)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
+    from cartpole_control.sac_state_baseline import check_budget, train_state_baseline
+
     try:
         check_budget(a.steps, a.eval_episodes)
     except ValueError as e:

@@ -39,16 +39,18 @@ import json
 import os
 import sys
 
-
-from cartpole_sim.cells import CONTROLLERS, FIXATIONS, SAC_RECIPES, SENSORS
-from cartpole_sim.model import POLE_MODELS
-from cartpole_sim.sweep import BACKENDS, grid
-from cartpole_sim.sweep_report import missing_models, run_and_report
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
+# after parsing, so that --help needs no ROS.
+CONTROLLERS = ("hinf", "sac")  # cartpole_sim.cells.CONTROLLERS
+FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # cartpole_sim.cells.FIXATIONS
+SAC_RECIPES = ("shipped", "paper")  # the keys of cartpole_sim.cells.SAC_RECIPES
+SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+BACKENDS = ("local", "ray")  # cartpole_sim.sweep.BACKENDS
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fixations", type=float, nargs="+", default=list(FIXATIONS), metavar="L0",
                     help="fixation heights l0 in m, each in (0, 1] (default: the paper's 1.0 0.9 0.8 0.7)")
@@ -80,6 +82,11 @@ def main(argv=None) -> int:
     ap.add_argument("--report-only", action="store_true", help="rewrite the report from STORE/cells.jsonl")
     ap.add_argument("--fresh", action="store_true", help="forget STORE/cells.jsonl and run every cell again")
     ap.add_argument("--json", action="store_true", help="last stdout line: the report as one JSON object")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.episodes < 1:
         ap.error("--episodes must be >= 1")
@@ -89,6 +96,9 @@ def main(argv=None) -> int:
         ap.error("--address needs --backend ray")
     if a.fresh and a.report_only:
         ap.error("--fresh and --report-only exclude each other")
+    from cartpole_sim.sweep import grid
+    from cartpole_sim.sweep_report import missing_models, run_and_report
+
     cells = grid(a.fixations, a.sensors, a.controllers, a.seeds, a.episodes, a.pole_models, a.sac_recipe)
     missing = missing_models(cells)
     if missing:

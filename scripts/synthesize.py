@@ -31,30 +31,42 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
-from cartpole_control.cell_data import SYSID_ROOT, MissingData
-from cartpole_control.design import METHODS
-from cartpole_control.hinf import CONTROLLER_DIR
-from cartpole_control.shipping import SynthesisPlan, synthesize_cells
-from cartpole_control.sysid.arxhk import VARIANTS
-from cartpole_control.weight_selection import EPSILON_GRID, NOISE_WEIGHT_GRID
-from cartpole_sim.cells import SENSORS, add_cell_arguments
-from cartpole_sim.model import POLE_MODELS
+# Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
+# package is imported after parsing, so that --help needs neither python-control nor torch.
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SYSID_ROOT = os.path.join(ROOT, "bags", "sysid")  # cartpole_control.cell_data.SYSID_ROOT
+METHODS = ("fullstate", "arxhk", "n4sid")  # cartpole_control.design.METHODS
+CONTROLLER_DIR = os.path.join(ROOT, "cartpole_control", "controllers")  # cartpole_control.hinf.CONTROLLER_DIR
+VARIANTS = ("okid", "appendix_b", "integrators")  # cartpole_control.sysid.arxhk.VARIANTS; the first is the default
+EPSILON_GRID = (1e-6, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)  # cartpole_control.weight_selection.EPSILON_GRID
+NOISE_WEIGHT_GRID = (1.0, 10.0, 100.0)  # cartpole_control.weight_selection.NOISE_WEIGHT_GRID
+SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_cell_arguments(ap)
-    ap.add_argument("--methods", nargs="+", choices=METHODS, default=["arxhk"])
+    # cartpole_sim.cells.add_cell_arguments(ap), with help (test/test_scripts_cli.py checks they agree)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0], help="l0 [m]")
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"],
+                    help="the cells' observations: true z, or the shipped CNN's estimate from a depth or RGB "
+                         "image (default: true)")
+    ap.add_argument("--methods", nargs="+", choices=METHODS, default=["arxhk"],
+                    help="identification methods; one controller ships per method and cell (default: arxhk)")
     ap.add_argument("--samples", type=int, default=20000, help="identification budget (paper: up to 20,000)")
     ap.add_argument("--datasets", type=int, default=7, help="random datasets; the median one ships")
     ap.add_argument("--epsilon", default="auto", help="'auto', 'paper' or a number")
-    ap.add_argument("--epsilon-grid", type=float, nargs="+", default=list(EPSILON_GRID))
+    ap.add_argument("--epsilon-grid", type=float, nargs="+", default=list(EPSILON_GRID),
+                    help="--epsilon auto: the values cross-validated (default: 1e-6 1e-4 1e-3 3e-3 1e-2 3e-2 1e-1)")
     ap.add_argument("--noise-weight", default="1",
                     help="output-noise weight nu: a number (Appendix C: 1) or 'auto' (cross-validated "
                          "with epsilon at l0 = 1.0; needs --epsilon auto)")
-    ap.add_argument("--noise-weight-grid", type=float, nargs="+", default=list(NOISE_WEIGHT_GRID))
+    ap.add_argument("--noise-weight-grid", type=float, nargs="+", default=list(NOISE_WEIGHT_GRID),
+                    help="--noise-weight auto: the values of nu cross-validated with --epsilon-grid's "
+                         "(default: 1 10 100)")
     ap.add_argument("--eval-episodes", type=int, default=20, help="episodes scoring each controller")
     ap.add_argument("--data-sensor", choices=SENSORS, default=None,
                     help="identify on that sensor's bags instead of the cell's own (e.g. true: a design from "
@@ -63,14 +75,25 @@ def main(argv=None) -> int:
                     help="the plant (uniform_rod: the paper's PyBullet pole): its bags "
                          "(<sensor>_l0_<l0>_rod), checks, scores and shipped names (..._rod.json); "
                          "epsilon.json keys its choice as <sensor>_rod")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="dataset k's trajectories are drawn with seed --seed + k (default: 0)")
     ap.add_argument("--arxhk-variant", choices=VARIANTS, default=VARIANTS[0],
                     help="ARXHK's route (cartpole_control/sysid/arxhk.py): okid, the plant's Markov "
                          "parameters, or appendix_b, the paper's appendix as written (default: %(default)s)")
-    ap.add_argument("--bags-root", default=SYSID_ROOT)
-    ap.add_argument("--out", default=CONTROLLER_DIR)
+    ap.add_argument("--bags-root", default=SYSID_ROOT,
+                    help="the recorded bags, collect_sysid.py's output (default: bags/sysid)")
+    ap.add_argument("--out", default=CONTROLLER_DIR,
+                    help="where the controllers ship, with epsilon.json (default: cartpole_control/controllers)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     import torch
+
+    from cartpole_control.cell_data import MissingData
+    from cartpole_control.shipping import SynthesisPlan, synthesize_cells
 
     torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend (see Perception)
     if a.samples < 100 or a.datasets < 1:

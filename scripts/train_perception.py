@@ -23,33 +23,44 @@ import json
 import os
 import sys
 
-from cartpole_perception.cnn import SPECS
-from cartpole_perception.train import SCHEDULES, TrainConfig
-from cartpole_perception.train_cells import check_device, train_cells
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEFAULTS = TrainConfig()
+# Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
+# package is imported after parsing, so that --help needs no torch.
+SPECS = ("paper_code", "roi")  # the keys of cartpole_perception.cnn.SPECS
+SCHEDULES = ("cosine", "onecycle")  # cartpole_perception.train.SCHEDULES
+# the defaults of cartpole_perception.train.TrainConfig that the flags below give
+DEFAULTS = argparse.Namespace(epochs=40, batch_size=32, lr=3e-3, schedule="onecycle", arch="roi", patience=0)
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--modalities", nargs="+", choices=("depth", "rgb"), default=["depth"])
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0],
+                    help="l0 [m] of the cells, each in (0, 1] (default: 1.0)")
+    ap.add_argument("--modalities", nargs="+", choices=("depth", "rgb"), default=["depth"],
+                    help="the cells' images (default: depth)")
     ap.add_argument("--images", type=int, default=40000, help="dataset size per cell (paper: 40,000)")
     ap.add_argument("--epochs", type=int, default=DEFAULTS.epochs, help="the schedule's length")
-    ap.add_argument("--batch-size", type=int, default=DEFAULTS.batch_size)
+    ap.add_argument("--batch-size", type=int, default=DEFAULTS.batch_size, help="minibatch size (default: %(default)s)")
     ap.add_argument("--lr", type=float, default=DEFAULTS.lr, help="peak learning rate")
-    ap.add_argument("--schedule", choices=SCHEDULES, default=DEFAULTS.schedule)
+    ap.add_argument("--schedule", choices=SCHEDULES, default=DEFAULTS.schedule,
+                    help="the learning-rate schedule (default: %(default)s)")
     ap.add_argument("--arch", choices=tuple(SPECS), default=DEFAULTS.arch,
                     help="roi: four convolutions on the pole's 94 x 32 region (default); "
                          "paper_code: the paper's code's five convolutions on the whole image")
     ap.add_argument("--patience", type=int, default=DEFAULTS.patience, help="0: no early stopping")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of the datasets' poses and of the training (default: 0)")
     ap.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's, all cores)")
     ap.add_argument("--fresh", action="store_true", help="ignore a checkpoint and train from scratch")
-    ap.add_argument("--data-dir", default=os.path.join(ROOT, "data", "perception"))
+    ap.add_argument("--data-dir", default=os.path.join(ROOT, "data", "perception"),
+                    help="where the datasets are rendered, DATA_DIR/<modality>_l0_<l0>/ (default: data/perception)")
     ap.add_argument("--model-dir", default=None, help="default: cartpole_perception/models")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if any(not 0 < f <= 1.0 for f in a.fixations):
         ap.error("fixations must be in (0, 1]")
@@ -57,6 +68,9 @@ def main(argv=None) -> int:
         ap.error("--images must be >= 10")
     if a.threads is not None and a.threads < 1:
         ap.error("--threads must be >= 1")
+    from cartpole_perception.train import TrainConfig
+    from cartpole_perception.train_cells import check_device, train_cells
+
     try:
         check_device(a.device)
         cfg = TrainConfig(epochs=a.epochs, batch_size=a.batch_size, lr=a.lr, schedule=a.schedule,

@@ -40,30 +40,42 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
-from cartpole_control.sac import DEFAULT_FORCES, POLICY_DIR
-from cartpole_control.sac_training import DATA_DIR, TrainingConfig, TrainingError, train_cells
-from cartpole_sim.cells import SENSORS, add_cell_arguments
-from cartpole_sim.model import POLE_MODELS
+# Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
+# package is imported after parsing, so that --help needs neither torch nor stable-baselines3.
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT_FORCES = 10  # cartpole_control.sac.DEFAULT_FORCES
+POLICY_DIR = os.path.join(ROOT, "cartpole_control", "policies")  # cartpole_control.sac.POLICY_DIR
+DATA_DIR = os.path.join(ROOT, "data", "sac")  # cartpole_control.sac_training.DATA_DIR
+SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_cell_arguments(ap)
+    # cartpole_sim.cells.add_cell_arguments(ap), with help (test/test_scripts_cli.py checks they agree)
+    ap.add_argument("--fixations", type=float, nargs="+", default=[1.0], help="l0 [m]")
+    ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=["true"],
+                    help="the cells' observations: true z, or the shipped CNN's estimate from a depth or RGB "
+                         "image (default: true)")
     ap.add_argument("--steps", type=int, default=200_000, help="env-step budget per cell")
     ap.add_argument("--max-episodes", type=int, default=10_000, help="paper: 10,000")
-    ap.add_argument("--learning-starts", type=int, default=1000)
+    ap.add_argument("--learning-starts", type=int, default=1000,
+                    help="random-action env steps before SAC's first update (default: 1000)")
     ap.add_argument("--batch-size", type=int, default=256,
                     help="SAC minibatch (not in Appendix F; SB3's default 256; each update costs "
                          "about batch x 0.35 MFLOP, so 64 trains ~3x faster on a CPU)")
-    ap.add_argument("--checkpoint-every", type=int, default=10_000)
+    ap.add_argument("--checkpoint-every", type=int, default=10_000,
+                    help="env steps between checkpoints of the model and replay buffer (default: 10000)")
     ap.add_argument("--scale-steps", type=int, default=4000,
                     help="steps of random forces whose histories set the actor's feature scales")
     ap.add_argument("--eval-trigger", type=float, default=450.0,
                     help="mean of the last 20 training rewards at which the deterministic policy is evaluated "
                          "(20 episodes; training stops at >= 490)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of the training; validation episodes come from seed + 10,000 (default: 0)")
     ap.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
     ap.add_argument("--critic", choices=("state", "z"), default="state",
                     help="what the critics read: the sim's state (shipped) or the z history (Appendix F; ablation)")
@@ -88,8 +100,17 @@ def main(argv=None) -> int:
                     help="where the policy, its metadata, log and curve go (default: the shipped ones); "
                          "an ablation's names end in _critic-z, _raw, _uK (K other than the sensor's "
                          "shipped one) and/or _rod")
-    ap.add_argument("--data-dir", default=DATA_DIR)
+    ap.add_argument("--data-dir", default=DATA_DIR,
+                    help="where each run's checkpoints and episode log go, DATA/<cell>_seed<seed>.../ "
+                         "(default: data/sac)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
+    from cartpole_control.sac_training import TrainingConfig, TrainingError, train_cells
+
     try:
         config = TrainingConfig.from_namespace(a)
     except ValueError as e:

@@ -21,13 +21,20 @@ import os
 import sys
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("policies", nargs="+", metavar="POLICY", help="SAC policy .zip files")
-    ap.add_argument("--sensor", choices=["true", "depth", "rgb"], required=True)
+    ap.add_argument("--sensor", choices=["true", "depth", "rgb"], required=True,
+                    help="the cell's observation: true z, or the shipped depth / RGB CNN's estimate")
     ap.add_argument("--fixation", type=float, required=True, help="l0 [m] of the cell's sim and CNN")
-    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--episodes", type=int, default=100,
+                    help="validation episodes per policy, the same for every policy (default: 100)")
     ap.add_argument("--seed", type=int, default=0, help="the training seed whose validation stream is played")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {a.episodes}")
