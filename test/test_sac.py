@@ -251,3 +251,16 @@ def test_validate_sac_scores_each_policy_on_the_validation_stream_and_refuses_a_
     assert rows[0]["episodes"] == 2 and rows[0]["mean_reward"] == 500.0
     p = subprocess.run(cmd + ["no_such_policy.zip"], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "no_such_policy.zip" in p.stderr
+
+
+def test_the_paper_recipe_policy_loads_as_the_node_loads_it_and_reads_z_alone():
+    from cartpole_control.sac import SacController, policy_path, recipe_observation
+
+    assert recipe_observation("rgb", "paper") == "z" and recipe_observation("rgb") == "z+u50"
+    path = policy_path("true", 1.0, "uniform_rod", "paper")
+    ctrl = SacController.load(path, 10.0, observation=recipe_observation("true", "paper"), pole_model="uniform_rod")
+    ctrl.reset()
+    u = [ctrl.act(0.01 * k) for k in range(5)]
+    assert all(abs(x) <= 10.0 for x in u) and len(set(u)) > 1
+    with pytest.raises(ValueError):  # it reads the z history alone, not the shipped z+u10
+        SacController.load(path, 10.0, observation="z+u10", pole_model="uniform_rod")
