@@ -92,7 +92,7 @@ class ResultStore:
     """Rows (dicts with a "key") in a JSON-lines file, appended and flushed to disk as each is
     made, so a killed run loses no finished row; the last row of a key wins and a line torn by
     a kill is skipped. Nothing is written until put(). The one store of the project: the
-    sweep's finished cells (cartpole_sim/sweep.py) and the control report's designs
+    sweep's finished cells (cartpole_sim/experiments/sweep.py) and the control report's designs
     (cartpole_control/control_report.py)."""
 
     def __init__(self, path: str) -> None:

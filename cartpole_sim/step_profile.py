@@ -4,8 +4,8 @@
 every controller acknowledging), frame -> force (from a frame's publication to the arrival of
 the force that answers it: perception and controller compute and three DDS hops with their
 executor wake-ups) and the sim's side (physics, render, publishing). ``split_profile`` takes
-the per-stage compute floor (cartpole_sim/stage_floor.py) off each part, leaving what the graph
-adds to it. Used by the loop benchmark (cartpole_sim/bench.py); plain arithmetic, no ROS.
+the per-stage compute floor (cartpole_sim/experiments/stage_floor.py) off each part, leaving what the graph
+adds to it. Used by the loop benchmark (cartpole_sim/experiments/bench.py); plain arithmetic, no ROS.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Loop performance: throughput, latency and memory of the graph, against the in-process loop.
 
-Measures, in one run on one machine (issue 8; cartpole_sim/bench.py):
+Measures, in one run on one machine (issue 8; cartpole_sim/experiments/bench.py):
   (a) lockstep steps/s through the ROS graph (sim -> perception -> controller -> sim) for each
       --sensors x --controllers cell, --episodes episodes from seed --seed;
   (b) the same loop in-process through the Gymnasium env (cartpole_control/z_history_env.py:
@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    from cartpole_sim.bench import BenchSpec, run
+    from cartpole_sim.experiments.bench import BenchSpec, run
 
     try:
         spec = BenchSpec(fixation_m=a.fixation, sensors=a.sensors, controllers=a.controllers, episodes=a.episodes,

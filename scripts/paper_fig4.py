@@ -21,7 +21,7 @@ import argparse
 import sys
 
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS; the package is imported after parsing
-BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # cartpole_control.paper_fig4.BUDGETS (Appendix E)
+BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # cartpole_sim.experiments.paper_fig4.BUDGETS (Appendix E)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     if a.datasets < 1 or a.trials < 1 or any(b < 1 for b in a.budgets):
         ap.error("--datasets, --trials and every budget must be at least 1")
     from cartpole_control.cell_data import MissingData
-    from cartpole_control.paper_fig4 import Fig4Plan, run_fig4
+    from cartpole_sim.experiments.paper_fig4 import Fig4Plan, run_fig4
 
     command = "python scripts/paper_fig4.py " + " ".join(sys.argv[1:] if argv is None else argv)
     given = {k: v for k, v in (("out", a.out), ("cache", a.cache)) if v is not None}

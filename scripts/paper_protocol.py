@@ -28,7 +28,7 @@ import argparse
 import sys
 
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS; the package is imported after parsing
-PIPELINES = ("paper", "orders")  # cartpole_control.paper_protocol.PIPELINES (tested to agree)
+PIPELINES = ("paper", "orders")  # cartpole_sim.experiments.paper_protocol.PIPELINES (tested to agree)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     if a.datasets < 1 or a.episodes < 1 or a.workers < 1:
         ap.error("--datasets, --episodes and --workers must be at least 1")
     from cartpole_control.cell_data import MissingData
-    from cartpole_control.paper_protocol import ProtocolPlan, run_protocol
+    from cartpole_sim.experiments.paper_protocol import ProtocolPlan, run_protocol
 
     args = [x for x in (sys.argv[1:] if argv is None else argv) if x != "--report-only"]
     command = "python scripts/paper_protocol.py " + " ".join(args)

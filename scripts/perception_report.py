@@ -17,7 +17,7 @@ For each shipped model (cartpole_perception/models/<modality>_l0_<l0>.pt):
 Writes OUT/table.md, OUT/results.json and the two PNGs. With --json the last stdout line is
 a JSON list of objects with fixation, modality, nrmse_percent, rmse_mm, infer_ms and the rest.
 
-The report is cartpole_perception/report.py.
+The report is cartpole_sim/experiments/perception_report.py.
 
 Example:
   python scripts/perception_report.py --json
@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    from cartpole_perception.report import ReportSpec, run  # after parsing: it imports torch and PyBullet
+    from cartpole_sim.experiments.perception_report import ReportSpec, run  # after parsing: it imports torch and PyBullet
 
     try:
         spec = ReportSpec(fixations=a.fixations, modalities=a.modalities, images=a.images, episodes=a.episodes,

@@ -4,7 +4,7 @@
 Reads the point-mass sweep (--point-mass, default reports/sweep/results.json) and the rod sweep
 (--rod, default reports/plants/rod/results.json; with --run rewritten from every rod cell
 stored in runs/sweep/plants_rod/cells.jsonl) and writes OUT/plants.md, plants.json and
-plants.png (cartpole_control/plant_comparison.py): per cell the paper's, the rod's and the
+plants.png (cartpole_sim/experiments/plant_comparison.py): per cell the paper's, the rod's and the
 point mass's mean reward and success, each plant's Theorem 1 bound and the shipped H-infinity
 controller's ||T||inf, and the paper's trends per plant. With --run, the rod sweep's missing
 cells run first (100 episodes each through the graph, resumable; its shipped controllers and
@@ -58,9 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     a = build_parser().parse_args(argv)
-    from cartpole_control.plant_comparison import perception_error_by_plant, write_report
-    from cartpole_sim.sweep import grid
-    from cartpole_sim.sweep_report import missing_models, run_and_report
+    from cartpole_sim.experiments.plant_comparison import perception_error_by_plant, write_report
+    from cartpole_sim.experiments.sweep import grid
+    from cartpole_sim.experiments.sweep_report import missing_models, run_and_report
 
     rod_out = os.path.dirname(a.rod)
     store = a.store or os.path.join(ROOT, "runs", "sweep", "plants_rod")

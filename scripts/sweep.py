@@ -4,7 +4,7 @@
 Every cell runs the graph in lockstep (sim -> perception -> controller -> sim) with the shipped
 perception model and controller, on its own ROS_DOMAIN_ID, is recorded to BAGS/<cell>/
 (rosbag2 MCAP; BAGS defaults to bags/sweep/<name of OUT>/; camera images only with
---bag-images) and is scored from that bag (cartpole_sim/sweep.py). Finished cells are appended
+--bag-images) and is scored from that bag (cartpole_sim/experiments/sweep.py). Finished cells are appended
 to STORE/cells.jsonl as they finish (STORE defaults to runs/sweep/<name of OUT>/, outside the
 committed reports): a crash or Ctrl-C loses no finished cell, and rerunning the same command
 resumes. A stored cell is reused only if the code and the shipped files it ran with are the
@@ -47,7 +47,7 @@ FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # cartpole_sim.cells.FIXATIONS
 SAC_RECIPES = ("shipped", "paper")  # the keys of cartpole_sim.cells.SAC_RECIPES
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
 POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
-BACKENDS = ("local", "ray")  # cartpole_sim.sweep.BACKENDS
+BACKENDS = ("local", "ray")  # cartpole_sim.experiments.sweep.BACKENDS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,8 +96,8 @@ def main(argv=None) -> int:
         ap.error("--address needs --backend ray")
     if a.fresh and a.report_only:
         ap.error("--fresh and --report-only exclude each other")
-    from cartpole_sim.sweep import grid
-    from cartpole_sim.sweep_report import missing_models, run_and_report
+    from cartpole_sim.experiments.sweep import grid
+    from cartpole_sim.experiments.sweep_report import missing_models, run_and_report
 
     cells = grid(a.fixations, a.sensors, a.controllers, a.seeds, a.episodes, a.pole_models, a.sac_recipe)
     missing = missing_models(cells)

@@ -1,4 +1,4 @@
-"""The loop benchmark (cartpole_sim/bench.py, scripts/bench.py): the floor arithmetic, the
+"""The loop benchmark (cartpole_sim/experiments/bench.py, scripts/bench.py): the floor arithmetic, the
 memory growth, and a small real run of the script."""
 import json
 import os
@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from cartpole_sim.proc_memory import MemorySampler
-from cartpole_sim.stage_floor import floor_by_sensor
+from cartpole_sim.experiments.stage_floor import floor_by_sensor
 from cartpole_sim.step_profile import split_profile, step_profile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -10,8 +10,8 @@ import pytest
 from cartpole_sim.cells import (cell_name, check_same_plant, hinf_file, parse_cell_name,
                                 recorded_pole_model, sac_file)
 from cartpole_sim.graph import GraphSpec, node_commands
-from cartpole_sim.sweep import Cell, grid
-from cartpole_sim.sweep_report import aggregate, missing_models, trends
+from cartpole_sim.experiments.sweep import Cell, grid
+from cartpole_sim.experiments.sweep_report import aggregate, missing_models, trends
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -112,7 +112,7 @@ def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node, tm
     ended, however long the start-up took on a loaded machine), then SIGCONT: the lockstep sim
     steps on with 0 N after each lockstep_timeout_s (counted), and the run ends with every
     episode; the nodes' late answers to frames already stepped are counted as stale."""
-    from cartpole_sim.sweep import read_progress
+    from cartpole_sim.experiments.sweep import read_progress
 
     progress = str(tmp_path / "progress.json")
     times = {}

@@ -62,8 +62,8 @@ def test_a_non_editable_install_runs_a_graph_and_a_report_outside_the_source_tre
                     "--target", str(target), ROOT], check=True, capture_output=True, timeout=600)
     code = f"""
 import json, cartpole_sim, cartpole_control.hinf as hinf
-from cartpole_sim.sweep import grid
-from cartpole_sim.sweep_report import run_and_report
+from cartpole_sim.experiments.sweep import grid
+from cartpole_sim.experiments.sweep_report import run_and_report
 assert cartpole_sim.__file__.startswith({str(target)!r}), cartpole_sim.__file__
 assert hinf.CONTROLLER_DIR.startswith({str(target)!r}), hinf.CONTROLLER_DIR
 rep = run_and_report(grid([1.0], ["true"], ["hinf"], [0], 2), "out", "bags", "installed", workers=1)

@@ -1,8 +1,8 @@
-"""Fig. 4 by the paper's protocol (cartpole_control/paper_fig4.py): the target check, the curves,
+"""Fig. 4 by the paper's protocol (cartpole_sim/experiments/paper_fig4.py): the target check, the curves,
 and one real point on generated data."""
 import pytest
 
-from cartpole_control import paper_fig4 as f4
+from cartpole_sim.experiments import paper_fig4 as f4
 from cartpole_control.cell_data import CellData
 from cartpole_control.result_cache import ResultCache
 from test_sysid import linear_episodes

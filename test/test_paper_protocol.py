@@ -1,4 +1,4 @@
-"""Tab. 1 by the paper's protocol (cartpole_control/paper_protocol.py): the order choice, the
+"""Tab. 1 by the paper's protocol (cartpole_sim/experiments/paper_protocol.py): the order choice, the
 controllers it writes, the sweep cells that run them, and the entries of paper_protocol.json."""
 import json
 import os
@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from cartpole_control import paper_protocol as pp
+from cartpole_sim.experiments import paper_protocol as pp
 from cartpole_control.cell_data import CellData
 from cartpole_control.hinf import HinfController
 from cartpole_control.result_cache import ResultCache
-from cartpole_sim.sweep import Cell, cell_inputs
+from cartpole_sim.experiments.sweep import Cell, cell_inputs
 from test_sysid import linear_episodes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from cartpole_control.plant_comparison import bound, comparison_rows, write_report
+from cartpole_sim.experiments.plant_comparison import bound, comparison_rows, write_report
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

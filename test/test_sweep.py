@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cartpole_sim.episode import score
-from cartpole_sim.sweep import Cell, grid, rewards_from_bag, run_sweep, sweep_store
+from cartpole_sim.experiments.sweep import Cell, grid, rewards_from_bag, run_sweep, sweep_store
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -137,7 +137,7 @@ def test_missing_shipped_models_stop_the_sweep_with_their_names(tmp_path):
 
 
 def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_path):
-    from cartpole_sim.sweep import cell_inputs, cells_to_run, code_version, provenance
+    from cartpole_sim.experiments.sweep import cell_inputs, cells_to_run, code_version, provenance
 
     cells = grid([1.0], ["true", "depth"], ["hinf"], [0], 3)
     code = code_version()
@@ -158,7 +158,7 @@ def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_p
 
 
 def test_a_run_that_heard_another_runs_messages_is_invalid_and_run_again():
-    from cartpole_sim.sweep import MAX_ATTEMPTS, until_valid
+    from cartpole_sim.experiments.sweep import MAX_ATTEMPTS, until_valid
 
     runs = iter([{"foreign_total": 4, "domain_id": 7, "run_id": "run_a", "mean_reward": 500.0,
                   "foreign_messages": {"sim": {"/cartpole/force": 4}}},
@@ -183,8 +183,8 @@ def test_more_parallel_cells_than_safe_domain_ids_are_refused(tmp_path):
 
 
 def test_a_sac_recipe_runs_through_the_key_the_node_parameters_and_the_report():
-    from cartpole_sim.sweep import controller_params
-    from cartpole_sim.sweep_report import aggregate, trends
+    from cartpole_sim.experiments.sweep import controller_params
+    from cartpole_sim.experiments.sweep_report import aggregate, trends
 
     cells = grid([1.0], ["true"], ["hinf", "sac"], [0], 5, sac_recipe="paper")
     hinf, sac = cells

@@ -13,7 +13,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # ---- the loop benchmark ------------------------------------------------------------------------
 def _bench_result(realtime: bool = True, memory: bool = True) -> dict:
-    from cartpole_sim.stage_floor import floor_by_sensor
+    from cartpole_sim.experiments.stage_floor import floor_by_sensor
 
     stages = {"physics_step": 0.1, "render": 0.4, "cnn_depth": 0.5, "cnn_rgb": 2.0,
               "controller_hinf": 0.1, "controller_sac": 0.2}
@@ -39,7 +39,7 @@ def _bench_result(realtime: bool = True, memory: bool = True) -> dict:
 
 
 def test_bench_markdown_has_every_section_and_the_figures_of_a_cell():
-    from cartpole_sim.bench_report import markdown
+    from cartpole_sim.experiments.bench_report import markdown
 
     md = markdown(_bench_result())
     assert md.startswith("Machine: test box; l0 = 1.0; 2 episodes a cell, seed 0.")
@@ -55,7 +55,7 @@ def test_bench_markdown_has_every_section_and_the_figures_of_a_cell():
 
 
 def test_bench_json_summary_takes_the_largest_growth_and_none_for_what_did_not_run():
-    from cartpole_sim.bench_report import json_summary
+    from cartpole_sim.experiments.bench_report import json_summary
 
     s = json_summary(_bench_result(), ["depth"], ["hinf"])
     assert s == {"graph_steps_per_s": {"depth": {"hinf": 250.0}}, "inprocess_steps_per_s": {"depth": {"hinf": 500.0}},
@@ -66,7 +66,7 @@ def test_bench_json_summary_takes_the_largest_growth_and_none_for_what_did_not_r
 
 
 def test_bench_sizes_realtime_and_memory_runs_from_the_mean_episode_and_checks_its_spec():
-    from cartpole_sim.bench import BenchSpec, episodes_for
+    from cartpole_sim.experiments.bench import BenchSpec, episodes_for
 
     graph = {"depth/hinf": {"steps": 2000}}  # 4 episodes of 500 steps
     assert episodes_for(10_000, graph, "depth/hinf", 4) == 26  # 1.3 x 10000 / 500
@@ -79,7 +79,7 @@ def test_bench_sizes_realtime_and_memory_runs_from_the_mean_episode_and_checks_i
 
 
 def test_median_ms_times_each_call_after_the_warm_up():
-    from cartpole_sim.stage_floor import median_ms
+    from cartpole_sim.experiments.stage_floor import median_ms
 
     calls = []
     ms = median_ms(lambda: (calls.append(1), time.sleep(0.003)), n=5, warmup=2)
@@ -196,7 +196,7 @@ def _report_row(closed_loop: bool = True) -> dict:
 
 
 def test_perception_table_has_a_column_per_extra_thread_count_and_dashes_without_a_closed_loop():
-    from cartpole_perception.report import table
+    from cartpole_sim.experiments.perception_report import table
 
     lines = table([_report_row(), _report_row(closed_loop=False)], [1, 4]).splitlines()
     assert "infer ms (4 threads)" in lines[0] and lines[1].count("---") == 13
@@ -207,7 +207,7 @@ def test_perception_table_has_a_column_per_extra_thread_count_and_dashes_without
 
 
 def test_closed_loop_row_of_white_and_of_slow_errors():
-    from cartpole_perception.report import MAX_LAG, closed_loop_row
+    from cartpole_sim.experiments.perception_report import MAX_LAG, closed_loop_row
 
     rng = np.random.default_rng(0)
     z = [rng.uniform(-0.5, 0.5, 1000) for _ in range(2)]
@@ -223,7 +223,7 @@ def test_closed_loop_row_of_white_and_of_slow_errors():
 
 def test_report_spec_and_training_meta():
     from cartpole_perception.estimator import model_path
-    from cartpole_perception.report import ReportSpec, training_meta
+    from cartpole_sim.experiments.perception_report import ReportSpec, training_meta
 
     with pytest.raises(ValueError, match="--images"):
         ReportSpec(images=9)
@@ -238,8 +238,8 @@ def test_report_spec_and_training_meta():
 
 
 def test_report_figures_are_written(tmp_path):
-    from cartpole_perception.report import MAX_LAG
-    from cartpole_perception.report_figures import plot_closed_loop, plot_error_maps
+    from cartpole_sim.experiments.perception_report import MAX_LAG
+    from cartpole_sim.experiments.perception_figures import plot_closed_loop, plot_error_maps
 
     rng = np.random.default_rng(1)
     h, th = rng.uniform(-0.6, 0.6, 300), rng.uniform(-0.26, 0.26, 300)

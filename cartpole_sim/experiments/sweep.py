@@ -29,12 +29,12 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from itertools import product
 
-from .bags.reader import BagReader
-from .cells import DEFAULT_POLE_MODEL, SAC_RECIPES, cell_name
-from .result_store import ResultStore, file_digest, source_digest
-from .episode import score
-from .domains import POOL
-from .graph import GraphSpec, run_graph
+from ..bags.reader import BagReader
+from ..cells import DEFAULT_POLE_MODEL, SAC_RECIPES, cell_name
+from ..result_store import ResultStore, file_digest, source_digest
+from ..episode import score
+from ..domains import POOL
+from ..graph import GraphSpec, run_graph
 
 BACKENDS = ("local", "ray")
 MAX_ATTEMPTS = 3  # runs of a cell whose nodes heard another run's messages, before it stays invalid
@@ -85,7 +85,7 @@ def grid(fixations, sensors, controllers, seeds, episodes: int,
 
 
 # Every package directory of .py files the graph runs (source_digest does not descend).
-_SOURCES = ("cartpole_sim", "cartpole_sim/bags", "cartpole_perception", "cartpole_control",
+_SOURCES = ("cartpole_sim", "cartpole_sim/bags", "cartpole_sim/experiments", "cartpole_perception", "cartpole_control",
             "cartpole_control/sysid")
 
 

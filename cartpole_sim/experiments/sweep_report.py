@@ -1,6 +1,6 @@
 """The report of an evaluation sweep: cells pooled over seeds, the paper's trends, Tab. 1, Fig. 2.
 
-``aggregate`` pools a sweep's cell records (cartpole_sim/sweep.py) per (fixation, sensor,
+``aggregate`` pools a sweep's cell records (cartpole_sim/experiments/sweep.py) per (fixation, sensor,
 controller, pole model) and adds the H-infinity controller's Theorem 1 bound and achieved
 ||T||inf (from its shipped record) and the paper's Tab. 1 numbers; ``trends`` checks the
 paper's three trends (Sec. 5) per controller and plant; ``report`` writes results.json,
@@ -14,12 +14,12 @@ import os
 
 import numpy as np
 
-from .cells import DEFAULT_POLE_MODEL, PLANT_LABEL, SENSORS
-from .episode import score
-from .paper import paper_tab1
-from .result_store import display_path
+from ..cells import DEFAULT_POLE_MODEL, PLANT_LABEL, SENSORS
+from ..episode import score
+from ..paper import paper_tab1
+from ..result_store import REPO_ROOT, display_path
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = REPO_ROOT  # the repository
 PLOT_CONTROLLERS = ("sac", "hinf")
 
 

@@ -9,7 +9,7 @@ observation's epsilon. Here, per cell (sensor, l0, plant) and named pipeline (``
    linearization and measured for its maximum stabilized angle (bisection from rest, with the
    cell's real renderer and CNN), and written as a controller file;
 2. ``protocol_cells``: one sweep cell per controller file, so each runs EPISODES episodes
-   through the ROS graph (cartpole_sim/sweep.py), recorded and scored from its bag;
+   through the ROS graph (cartpole_sim/experiments/sweep.py), recorded and scored from its bag;
 3. ``protocol_entries``: the cell's median reward over its seven controllers, beside the
    paper's H-infinity number and our best shipped controller, stored as
    reports/control/paper_protocol.json (the schema of issue 31).
@@ -38,22 +38,22 @@ from cartpole_sim.cells import DEFAULT_POLE_MODEL, FIXATIONS, SENSORS, cell_name
 from cartpole_sim.model import CartpoleParams
 from cartpole_sim.paper import paper_tab1
 from cartpole_sim.result_store import REPO_ROOT
-from cartpole_sim.sweep import Cell, run_sweep, sweep_store
+from cartpole_sim.experiments.sweep import Cell, run_sweep, sweep_store
 
-from .cell_data import SYSID_ROOT, CellData, load_cell, require_cells
-from .design import design, max_angle
-from .design_rows import DESIGN_ROW_SOURCES, perception_digest
-from .hinf import save_controller
-from .hinf_synthesis import PAPER_EPSILON
-from .result_cache import ResultCache, cache_key, combine, source_digest
-from .sysid import arxhk
-from .sysid.trajectories import take_budget
+from cartpole_control.cell_data import SYSID_ROOT, CellData, load_cell, require_cells
+from cartpole_control.design import design, max_angle
+from cartpole_control.design_rows import DESIGN_ROW_SOURCES, perception_digest
+from cartpole_control.hinf import save_controller
+from cartpole_control.hinf_synthesis import PAPER_EPSILON
+from cartpole_control.result_cache import ResultCache, cache_key, combine, source_digest
+from cartpole_control.sysid import arxhk
+from cartpole_control.sysid.trajectories import take_budget
 
 SAMPLES = 20000  # Appendix E: each dataset's size
 DATASETS = 7  # Appendix E: the median is over seven datasets
 EPISODES = 100  # Tab. 1: episodes per controller
 PAPER_TAB1 = paper_tab1()  # (l0, sensor, controller) -> (mean reward, success rate)
-PROTOCOL_SOURCES = DESIGN_ROW_SOURCES + ("cartpole_control/paper_protocol.py",)
+PROTOCOL_SOURCES = DESIGN_ROW_SOURCES + ("cartpole_sim/experiments/paper_protocol.py",)
 
 ORDER_GRID = (10, 20, 30, 40, 50, 60, 70)  # ARX orders p the `orders` pipeline chooses from
 CHOICE_FIXATION = 1.0  # Appendix E: weights (here also p) chosen at l0 = 1.0, then held
@@ -281,7 +281,7 @@ def write_report(entries: Sequence[dict], plan: ProtocolPlan, wall_s: float, ord
               "l0 (ties: the smaller).\n\n" + order_table(order_rows) + "\n") if order_rows else ""
     with open(os.path.join(plan.out, "paper_protocol.md"), "w") as fh:
         fh.write("# Tab. 1's H-infinity column by the paper's protocol\n\n"
-                 f"`{plan.command}` (cartpole_control/paper_protocol.py). Per cell: {plan.datasets} random datasets "
+                 f"`{plan.command}` (cartpole_sim/experiments/paper_protocol.py). Per cell: {plan.datasets} random datasets "
                  f"of {SAMPLES:,} samples of the cell's own perceived z (fewer where the cell holds fewer), each "
                  "identified by the pipeline and closed by its H-infinity controller with Appendix E's epsilon "
                  "(true z 5e-3, both CNNs 1e-6) and nu = 1; 'stable' is internal stability with the true ZOH "

@@ -31,17 +31,17 @@ from cartpole_sim.cells import SENSORS
 from cartpole_sim.model import CartpoleParams
 from cartpole_sim.result_store import REPO_ROOT
 
-from .cell_data import SYSID_ROOT, CellData, load_cell, require_cells
-from .design import EVAL_SEED, design, max_angle, score
-from .design_rows import DESIGN_ROW_SOURCES, perception_digest
+from cartpole_control.cell_data import SYSID_ROOT, CellData, load_cell, require_cells
+from cartpole_control.design import EVAL_SEED, design, max_angle, score
+from cartpole_control.design_rows import DESIGN_ROW_SOURCES, perception_digest
 from .paper_protocol import DATASETS, dataset_trajectories, paper_weights
-from .result_cache import ResultCache, cache_key, combine, source_digest
-from .sysid import arxhk, n4sid
+from cartpole_control.result_cache import ResultCache, cache_key, combine, source_digest
+from cartpole_control.sysid import arxhk, n4sid
 
 BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix E
 METHODS = ("arxhk", "n4sid")
 TRIALS = 20  # episodes a point (issue 31: 20 trials are enough for the curves)
-FIG4_SOURCES = DESIGN_ROW_SOURCES + ("cartpole_control/paper_fig4.py", "cartpole_control/paper_protocol.py")
+FIG4_SOURCES = DESIGN_ROW_SOURCES + ("cartpole_sim/experiments/paper_fig4.py", "cartpole_sim/experiments/paper_protocol.py")
 
 
 def protocol_orders(path: str = os.path.join(REPO_ROOT, "reports", "control", "paper_protocol.json")) -> dict:
@@ -176,7 +176,7 @@ def run_fig4(plan: Fig4Plan, progress=tqdm) -> list[dict]:
 
 def fig4_document(rows: Sequence[dict], targets: Sequence[dict], plan: Fig4Plan, orders: dict) -> str:
     lines = ["# Fig. 4 by the paper's protocol", "",
-             f"`{plan.command}` (cartpole_control/paper_fig4.py). Per cell, budget and method: {plan.datasets} random "
+             f"`{plan.command}` (cartpole_sim/experiments/paper_fig4.py). Per cell, budget and method: {plan.datasets} random "
              f"datasets of the cell's own perceived z; ARXHK by the paper protocol's `orders` pipeline (ARX order "
              f"{', '.join(f'{s} p = {p}' for s, p in orders.items())}, chosen at l0 = 1.0), N4SID as shipped; the "
              "paper's weights; reward over "

@@ -8,7 +8,7 @@ closed-loop episodes of the shipped true-z H-infinity controller, RMSE, bias and
 autocorrelation with the share of lags 1..MAX_LAG inside white noise's 95% band; inference time
 per image at batch 1 on one thread and on other thread counts; and the model's training
 metadata. ``run`` evaluates every shipped model of a ``ReportSpec`` and writes table.md,
-results.json, error_maps.png and error_closed_loop.png (cartpole_perception/report_figures.py).
+results.json, error_maps.png and error_closed_loop.png (cartpole_sim/experiments/perception_figures.py).
 scripts/perception_report.py is its command line; no ROS.
 """
 from __future__ import annotations
@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .error_analysis import autocorrelation, error_stats, white_noise_fraction
-from .estimator import FixationEstimator, model_path
-from .evaluation import EVAL_SEED, closed_loop_errors, fresh_poses, infer_ms
-from .report_figures import plot_closed_loop, plot_error_maps
+from cartpole_perception.error_analysis import autocorrelation, error_stats, white_noise_fraction
+from cartpole_perception.estimator import FixationEstimator, model_path
+from cartpole_perception.evaluation import EVAL_SEED, closed_loop_errors, fresh_poses, infer_ms
+from .perception_figures import plot_closed_loop, plot_error_maps
 
 PAPER_NRMSE = {"depth": 0.03, "rgb": 0.25}  # percent of the range of z (Sec. 3.2)
 MAX_LAG = 50  # steps (1 s at 50 Hz)

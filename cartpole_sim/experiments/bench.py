@@ -5,13 +5,13 @@ One run on one machine (issue 8), for a ``BenchSpec``:
       sensor x controller cell (``graph_cell``), profiled from the sim's clocks
       (cartpole_sim/step_profile.py);
   (b) the same loop in-process through the Gymnasium env (``inprocess_cell``), the reference;
-  (c) the per-stage compute floor (cartpole_sim/stage_floor.py);
+  (c) the per-stage compute floor (cartpole_sim/experiments/stage_floor.py);
   (d) realtime mode (``realtime_run``): achieved rate, missed periods, late commands,
       frame-to-force latency;
   (e) peak resident memory of every process and its growth (``memory_run``,
       cartpole_sim/proc_memory.py).
 (d) and (e) size their episode counts from (a)'s mean episode length, 1.3x over.
-``run`` measures, writes OUT/bench.json and OUT/bench.md (cartpole_sim/bench_report.py) and
+``run`` measures, writes OUT/bench.json and OUT/bench.md (cartpole_sim/experiments/bench_report.py) and
 optionally prints the JSON summary line; scripts/bench.py is its command line.
 
 Controllers: H-infinity is the cell's shipped default (cartpole_control/hinf.py, "best"); SAC
@@ -33,11 +33,11 @@ from typing import Any
 import numpy as np
 
 from .bench_report import json_summary, markdown
-from .cells import CONTROLLERS, SENSORS
-from .graph import GraphSpec, run_graph
-from .proc_memory import MemorySampler
+from ..cells import CONTROLLERS, SENSORS
+from ..graph import GraphSpec, run_graph
+from ..proc_memory import MemorySampler
 from .stage_floor import floor_by_sensor, stage_floor
-from .step_profile import step_profile
+from ..step_profile import step_profile
 
 EPISODE_MARGIN = 1.3  # (d) and (e) run this many times the steps asked, by (a)'s mean episode
 FALLBACK_EPISODE_STEPS = 100.0  # the episode length assumed when (a) did not run the cell

@@ -4,7 +4,7 @@ A step of the loop is a physics step, a render (image sensors), a CNN inference 
 and a controller's answer (H-infinity or SAC). ``stage_floor`` times each alone on this
 machine (torch's current thread count; the nodes use one); ``floor_by_sensor`` sums the stages
 a sensor and a controller run: the fastest a step can be, whatever carries the messages.
-Used by the loop benchmark (cartpole_sim/bench.py); no ROS.
+Used by the loop benchmark (cartpole_sim/experiments/bench.py); no ROS.
 """
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from typing import Callable
 
 import numpy as np
 
-from .cells import CONTROLLERS, SENSORS
-from .simulation import Simulation
+from ..cells import CONTROLLERS, SENSORS
+from ..simulation import Simulation
 
 
 def median_ms(fn: Callable[[], object], n: int, warmup: int = 20) -> float:

@@ -1,11 +1,11 @@
-"""The perception report's figures (cartpole_perception/report.py): the error's map over the
+"""The perception report's figures (cartpole_sim/experiments/perception_report.py): the error's map over the
 pose per model, and the error's autocorrelation along closed-loop episodes. Matplotlib, Agg."""
 from __future__ import annotations
 
 import numpy as np
 
-from .dataset import THETA_RANGE_RAD, X_RANGE_M
-from .error_analysis import error_map
+from cartpole_perception.dataset import THETA_RANGE_RAD, X_RANGE_M
+from cartpole_perception.error_analysis import error_map
 
 H_BINS, THETA_BINS = 12, 10  # bins of the error map over h [m] and theta [deg]
 

@@ -1,8 +1,8 @@
 """The loop benchmark's report: bench.md's tables and the --json summary line, from the
-result dict cartpole_sim/bench.py measures (the same dict bench.json holds)."""
+result dict cartpole_sim/experiments/bench.py measures (the same dict bench.json holds)."""
 from __future__ import annotations
 
-from .step_profile import split_profile
+from ..step_profile import split_profile
 
 NAN = float("nan")
 
