@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--runs", default=None, help="designs, controllers and graph records "
                     "(default: runs/paper_protocol, not committed)")
     ap.add_argument("--report-only", action="store_true",
-                    help="write the report from what --runs holds (designs are still made if missing; no graph runs)")
+                    help="write the report from what --runs holds, whatever code made it; runs nothing")
     return ap
 
 

@@ -103,3 +103,17 @@ def test_script_pipelines_match_the_module_and_help_answers():
     out = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "paper_protocol.py"), "--help"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--pipelines" in out.stdout and "--report-only" in out.stdout
+
+
+def test_report_only_reads_the_newest_stored_row_of_each_design_whatever_code_made_it(tmp_path):
+    rows = _rows()
+    old = {**rows[0], "key": "old-code", "stable": False}
+    path = tmp_path / "designs.jsonl"
+    with open(path, "w") as fh:
+        for r in [old] + rows + [{"key": "o", "sensor": "true", "p": 20, "dataset": 0, "stable": True}]:
+            fh.write(json.dumps(r) + "\n")
+        fh.write('{"torn": ')  # a writer killed mid-line
+    plan = pp.ProtocolPlan(sensors=("true",), fixations=(1.0,), pipelines=("paper",), datasets=3)
+    got, orders = pp.stored_rows(str(path), plan)
+    assert [r["dataset"] for r in got] == [0, 1, 2] and got[0]["stable"] is True  # the newer row
+    assert orders == [{"key": "o", "sensor": "true", "p": 20, "dataset": 0, "stable": True}]

@@ -242,7 +242,7 @@ class ProtocolPlan:
     datasets: int = DATASETS
     episodes: int = EPISODES
     workers: int = 1
-    report_only: bool = False  # the report from what RUNS holds, running nothing (stale graph runs kept)
+    report_only: bool = False  # the report from what RUNS holds, whatever code made it, running nothing
     out: str = os.path.join(REPO_ROOT, "reports", "control")
     runs: str = os.path.join(REPO_ROOT, "runs", "paper_protocol")
     command: str = "python scripts/paper_protocol.py"
@@ -296,6 +296,15 @@ def write_report(entries: Sequence[dict], plan: ProtocolPlan, wall_s: float, ord
     return path
 
 
+def _previous_wall_s(plan: ProtocolPlan) -> float:
+    """The wall time the report in plan.out recorded (a --report-only rewrite keeps the run's)."""
+    try:
+        with open(os.path.join(plan.out, "paper_protocol.json")) as fh:
+            return float(json.load(fh)["wall_s"])
+    except (OSError, ValueError, KeyError):
+        return float("nan")
+
+
 def shipped_sweep(path: str = os.path.join(REPO_ROOT, "reports", "sweep", "results.json")
                   ) -> Callable[[str, float, str], dict | None]:
     """(sensor, l0, plant) -> the committed sweep's H-infinity record (our best shipped
@@ -310,15 +319,46 @@ def shipped_sweep(path: str = os.path.join(REPO_ROOT, "reports", "sweep", "resul
     return lambda s, f, pm: table.get((s, float(f), pm))
 
 
+def stored_rows(cache_path: str, plan: ProtocolPlan) -> tuple[list[dict], list[dict]]:
+    """(design rows, order rows) of the plan's cells as RUNS/designs.jsonl holds them, whatever
+    code made them (the newest row of each design): what --report-only reports, running nothing.
+    The rows keep their keys, so a report names what it pooled."""
+    designs: dict[tuple, dict] = {}
+    orders: dict[tuple, dict] = {}
+    with open(cache_path) as fh:
+        for line in fh:
+            try:
+                r = json.loads(line)
+            except ValueError:  # a line torn by a killed writer
+                continue
+            if "pipeline" in r and r.get("pole_model", DEFAULT_POLE_MODEL) == plan.pole_model:
+                designs[(r["sensor"], r["fixation"], r["pipeline"], r["dataset"])] = r
+            elif "p" in r and "pipeline" not in r:
+                orders[(r["sensor"], r["p"], r["dataset"])] = r
+    rows = [designs[(s, f, p, k)] for s in plan.sensors for f in plan.fixations for p in plan.pipelines
+            for k in range(plan.datasets) if (s, f, p, k) in designs]
+    order_rows = [orders[(s, p, k)] for s in plan.sensors for p in ORDER_GRID for k in range(plan.datasets)
+                  if (s, p, k) in orders]
+    return rows, order_rows
+
+
 def run_protocol(plan: ProtocolPlan, progress=tqdm) -> list[dict]:
     """The designs (cached in RUNS/designs.jsonl, controller files in RUNS/controllers/), the
     graph runs (resumable: RUNS/sweep/cells.jsonl, bags in bags/paper_protocol/) and the report."""
     t0 = time.monotonic()
     params = CartpoleParams(pole_model=plan.pole_model)
     cells = [(s, f) for s in plan.sensors for f in plan.fixations]
+    directory = os.path.join(plan.runs, "controllers")
+    store = os.path.join(plan.runs, "sweep")
+    if plan.report_only:
+        rows, order_rows = stored_rows(os.path.join(plan.runs, "designs.jsonl"), plan)
+        stored = sweep_store(store).load()
+        records = [stored[c.key] for c in protocol_cells(rows, directory, plan.episodes) if c.key in stored]
+        entries = protocol_entries(rows, records, shipped_sweep())
+        write_report(entries, plan, _previous_wall_s(plan), order_rows)
+        return entries
     require_cells(SYSID_ROOT, cells, plan.pole_model)
     cache = ResultCache(os.path.join(plan.runs, "designs.jsonl"))
-    directory = os.path.join(plan.runs, "controllers")
     orders, order_rows = {}, []
     if any(PIPELINES[p].choose_order for p in plan.pipelines):
         require_cells(SYSID_ROOT, [(s, CHOICE_FIXATION) for s in plan.sensors], plan.pole_model)
@@ -334,16 +374,11 @@ def run_protocol(plan: ProtocolPlan, progress=tqdm) -> list[dict]:
             data = {(s, f): load_cell(SYSID_ROOT, s, f, plan.pole_model)}  # one cell's data at a time
         rows.append(design_controller(cache, data[(s, f)], s, f, p, k, directory, params, orders.get(s)))
     graph_cells = protocol_cells(rows, directory, plan.episodes)
-    store = os.path.join(plan.runs, "sweep")
-    if plan.report_only:
-        stored = sweep_store(store).load()
-        records = [stored[c.key] for c in graph_cells if c.key in stored]
-    else:
-        bar = progress(total=len(graph_cells), desc="paper protocol: graph runs", unit="controller")
-        records = run_sweep(graph_cells, store, workers=plan.workers,
-                            bag_root=os.path.join(REPO_ROOT, "bags", "paper_protocol"),
-                            on_result=lambda rec: bar.update(1))
-        bar.close()
+    bar = progress(total=len(graph_cells), desc="paper protocol: graph runs", unit="controller")
+    records = run_sweep(graph_cells, store, workers=plan.workers,
+                        bag_root=os.path.join(REPO_ROOT, "bags", "paper_protocol"),
+                        on_result=lambda rec: bar.update(1))
+    bar.close()
     entries = protocol_entries(rows, records, shipped_sweep())
     write_report(entries, plan, time.monotonic() - t0, order_rows)
     return entries
