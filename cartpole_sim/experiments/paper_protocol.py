@@ -264,15 +264,18 @@ def order_table(order_rows: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_report(entries: Sequence[dict], plan: ProtocolPlan, wall_s: float, order_rows: Sequence[dict] = ()) -> str:
-    """reports/control/paper_protocol.{json,md}; returns the JSON path."""
+def write_report(entries: Sequence[dict], plan: ProtocolPlan, wall_s: float, order_rows: Sequence[dict] = (),
+                 graph_wall_s: float | None = None) -> str:
+    """reports/control/paper_protocol.{json,md}; returns the JSON path. wall_s: the run's (NaN
+    for a --report-only rewrite, which gives graph_wall_s, the graph runs' summed wall time)."""
     os.makedirs(plan.out, exist_ok=True)
     path = os.path.join(plan.out, "paper_protocol.json")
     orders = {s: choose_order([r for r in order_rows if r["sensor"] == s])
               for s in dict.fromkeys(r["sensor"] for r in order_rows)}
     with open(path, "w") as fh:
         json.dump({"command": plan.command, "pole_model": plan.pole_model, "episodes": plan.episodes,
-                   "datasets": plan.datasets, "wall_s": round(wall_s, 1),
+                   "datasets": plan.datasets, "wall_s": None if wall_s != wall_s else round(wall_s, 1),
+                   "graph_wall_s_sum": None if graph_wall_s is None else round(graph_wall_s, 1),
                    "pipelines": {k: PIPELINES[k].label for k in plan.pipelines}, "orders": orders,
                    "order_choice": [{k: v for k, v in r.items() if k != "key"} for r in order_rows],
                    "paper_protocol": list(entries)}, fh, indent=1)
@@ -289,20 +292,14 @@ def write_report(entries: Sequence[dict], plan: ProtocolPlan, wall_s: float, ord
                  "driver, lockstep, bags scored); the median is over the seven controllers' mean rewards (a "
                  "dataset with no controller scores 0), its se a bootstrap over them. 'paper H-inf' is the "
                  "paper's Tab. 1 median; 'ours, best shipped' is the committed sweep's H-infinity cell "
-                 "(reports/sweep: another statistic, one controller, the best of our methods). Wall time "
-                 f"{wall_s:.0f} s on this machine.\n\n"
+                 "(reports/sweep: another statistic, one controller, the best of our methods). "
+                 + (f"Wall time {wall_s:.0f} s on this machine." if wall_s == wall_s else
+                    f"Rewritten by --report-only from the stored runs (the graph runs took {graph_wall_s:.0f} s "
+                    "of wall time summed over the controllers; a cell missing here has controllers not yet "
+                    "run).") + "\n\n"
                  + "".join(f"- `{k}`: {PIPELINES[k].label}\n" for k in plan.pipelines) + "\n"
                  + protocol_table(entries) + "\n" + choice)
     return path
-
-
-def _previous_wall_s(plan: ProtocolPlan) -> float:
-    """The wall time the report in plan.out recorded (a --report-only rewrite keeps the run's)."""
-    try:
-        with open(os.path.join(plan.out, "paper_protocol.json")) as fh:
-            return float(json.load(fh)["wall_s"])
-    except (OSError, ValueError, KeyError):
-        return float("nan")
 
 
 def shipped_sweep(path: str = os.path.join(REPO_ROOT, "reports", "sweep", "results.json")
@@ -355,7 +352,7 @@ def run_protocol(plan: ProtocolPlan, progress=tqdm) -> list[dict]:
         stored = sweep_store(store).load()
         records = [stored[c.key] for c in protocol_cells(rows, directory, plan.episodes) if c.key in stored]
         entries = protocol_entries(rows, records, shipped_sweep())
-        write_report(entries, plan, _previous_wall_s(plan), order_rows)
+        write_report(entries, plan, float("nan"), order_rows, graph_wall_s=sum(r["wall_s"] for r in records))
         return entries
     require_cells(SYSID_ROOT, cells, plan.pole_model)
     cache = ResultCache(os.path.join(plan.runs, "designs.jsonl"))
