@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
                     help="lockstep: the sim steps when the force answering its frame arrives; realtime: it "
                          "steps on a 50 Hz wall clock, holding the latest force (default: lockstep)")
+    ap.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
+                    help="lockstep only: seconds the sim waits for the force answering a frame "
+                         "before it steps with 0 N and counts a lockstep_timeout; raise it on a heavily "
+                         "loaded machine (default: 1.0)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the initial states")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID for the graph, 0-101 (default: a free one, printed); one another "
@@ -107,6 +111,10 @@ def main(argv=None) -> int:
         ap.error(f"--live-image-rate must be >= 0, got {a.live_image_rate}")
     if a.domain_id is not None and not 0 <= a.domain_id <= 101:
         ap.error(f"--domain-id must be in [0, 101] (the ids ROS 2 documents as safe on Linux), got {a.domain_id}")
+    if not a.lockstep_timeout > 0:
+        ap.error(f"--lockstep-timeout must be > 0, got {a.lockstep_timeout}")
+    if a.lockstep_timeout != 1.0 and a.mode != "lockstep":
+        ap.error("--lockstep-timeout applies to --mode lockstep only")
     if a.shared_domain and a.domain_id is None:
         ap.error("--shared-domain needs --domain-id")
     from cartpole_sim.domains import introspect_hint
@@ -118,7 +126,8 @@ def main(argv=None) -> int:
                      domain_id=a.domain_id, shared_domain=a.shared_domain, rt_priority=a.rt_priority, bag=a.bag,
                      images=a.images, bag_chunk_size=a.bag_chunk_size, live=a.live,
                      live_port=a.live_port, live_image_rate_hz=a.live_image_rate,
-                     controller_params={"method": a.hinf_method} if a.hinf_method else {})
+                     controller_params={"method": a.hinf_method} if a.hinf_method else {},
+                     sim_params={"lockstep_timeout_s": a.lockstep_timeout} if a.mode == "lockstep" else {})
     if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
         ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")
     if a.live:

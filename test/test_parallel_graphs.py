@@ -21,9 +21,15 @@ RUN_GRAPH = os.path.join(ROOT, "scripts", "run_graph.py")
 SWEEP = os.path.join(ROOT, "scripts", "sweep.py")
 
 
+# What this file tests is isolation, not timing: with three graphs on 2 loaded cores (CI) a
+# controller was once not run for over the default 1 s, and a frame stepped with 0 N changes the
+# rewards as a foreign force would. 20 s keeps a stall from reading as a leak.
+LOCKSTEP_TIMEOUT_S = "20"
+
+
 def excitation(seed, episodes, *extra):
     return [sys.executable, RUN_GRAPH, "--controller", "excitation", "--episodes", str(episodes),
-            "--seed", str(seed), "--quiet", *extra]
+            "--seed", str(seed), "--lockstep-timeout", LOCKSTEP_TIMEOUT_S, "--quiet", *extra]
 
 
 def result(stdout):
