@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 from cartpole_sim.cells import cell_name
 
-from .cnn import MODALITIES
-from .dataset import generate
-from .train import TrainConfig, train
+from cartpole_perception.cnn import MODALITIES
+from cartpole_perception.dataset import generate
+from cartpole_perception.train import TrainConfig, train
 
 # name -> changes to the base config (base: the paper's code's network, the paper's optimizer)
 VARIANTS = {

@@ -31,11 +31,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from cartpole_sim.camera import CameraConfig
+from cartpole_sim.plant.camera import CameraConfig
 
 MODALITIES = {"depth": 1, "rgb": 3}
 FAR_M = 5.0  # depth beyond this (and no return) reads as FAR_M
-IMAGE_HW = (120, 100)  # the camera's image, rows x columns (cartpole_sim.camera)
+IMAGE_HW = (120, 100)  # the camera's image, rows x columns (cartpole_sim.plant.camera)
 
 
 @dataclass(frozen=True)

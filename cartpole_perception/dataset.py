@@ -15,11 +15,11 @@ import os
 import numpy as np
 from tqdm import tqdm
 
-from cartpole_sim.camera import Camera, CameraConfig
-from cartpole_sim.fixation import fixation_depth
-from cartpole_sim.physics import CartpoleWorld
+from cartpole_sim.plant.camera import Camera, CameraConfig
+from cartpole_sim.plant.fixation import fixation_depth
+from cartpole_sim.plant.physics import CartpoleWorld
 
-from .cnn import MODALITIES
+from cartpole_perception.cnn import MODALITIES
 
 DEPTH_UNIT_M = 1e-4  # uint16 depth in tenths of a millimetre: up to 6.5535 m
 X_RANGE_M, THETA_RANGE_RAD = 0.6, math.radians(15.0)

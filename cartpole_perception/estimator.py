@@ -11,10 +11,10 @@ import time
 import numpy as np
 import torch
 
-from cartpole_sim.camera import CameraConfig
+from cartpole_sim.plant.camera import CameraConfig
 from cartpole_sim.cells import cell_name
 
-from .cnn import MODALITIES, CnnSpec, FixationCNN, preprocess
+from cartpole_perception.cnn import MODALITIES, CnnSpec, FixationCNN, preprocess
 
 SENSORS = ("true",) + tuple(MODALITIES)
 MODEL_DIR = os.path.join(os.path.dirname(__file__), "models")
@@ -92,7 +92,7 @@ class FixationEstimator:
         return z
 
     def from_frame(self, frame) -> float:
-        """z from a cartpole_sim.simulation.Frame (true z, or its rendered image)."""
+        """z from a cartpole_sim.plant.simulation.Frame (true z, or its rendered image)."""
         if self.sensor == "true":
             return float(frame.z_m)
         return self.from_image(frame.depth if self.sensor == "depth" else frame.rgb)

@@ -8,14 +8,14 @@ import time
 import numpy as np
 import torch
 
-from cartpole_sim.camera import Camera, CameraConfig
-from cartpole_sim.fixation import fixation_depth
-from cartpole_sim.model import CartpoleParams
-from cartpole_sim.physics import CartpoleWorld
-from cartpole_sim.simulation import Simulation
+from cartpole_sim.plant.camera import Camera, CameraConfig
+from cartpole_sim.plant.fixation import fixation_depth
+from cartpole_sim.plant.model import CartpoleParams
+from cartpole_sim.plant.physics import CartpoleWorld
+from cartpole_sim.plant.simulation import Simulation
 
-from .dataset import THETA_RANGE_RAD, X_RANGE_M
-from .estimator import FixationEstimator
+from cartpole_perception.dataset import THETA_RANGE_RAD, X_RANGE_M
+from cartpole_perception.estimator import FixationEstimator
 
 EVAL_SEED = 987654  # not a training seed
 

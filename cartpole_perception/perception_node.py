@@ -6,7 +6,7 @@ Parameters: ``sensor`` (true | depth | rgb), ``fixation`` (l0 [m], picks the mod
 threads, default 1), ``fixation_readers`` (default 1: the input is subscribed only once that many
 readers of /cartpole/fixation are matched, so no z is published to nobody at start-up; 0 for
 none), ``run_id`` (run_graph sets it: only images and joint states of that run are used, the
-others counted in ``foreign``; cartpole_sim/run_identity.py).
+others counted in ``foreign``; cartpole_sim/runtime/run_identity.py).
 
 ``true`` computes z = h + l0 sin(theta) from the ground-truth joint states, so the noise-free
 case runs through the same graph. ``depth`` (32FC1 metres) and ``rgb`` (rgb8) run the trained
@@ -31,13 +31,13 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
-from cartpole_sim import protocol as proto
-from cartpole_sim.fixation import fixation_depth
-from cartpole_sim.model import check_fixation
-from cartpole_sim.process import run_node
-from cartpole_sim.run_identity import RunIdentity
+from cartpole_sim.runtime import protocol as proto
+from cartpole_sim.plant.fixation import fixation_depth
+from cartpole_sim.plant.model import check_fixation
+from cartpole_sim.runtime.process import run_node
+from cartpole_sim.runtime.run_identity import RunIdentity
 
-from .estimator import SENSORS, BadImage, FixationEstimator, model_path  # noqa: F401 (model_path re-exported)
+from cartpole_perception.estimator import SENSORS, BadImage, FixationEstimator, model_path  # noqa: F401 (model_path re-exported)
 
 ENCODINGS = {"depth": ("32FC1", np.float32, 1), "rgb": ("rgb8", np.uint8, 3)}
 
@@ -97,7 +97,7 @@ class PerceptionNode(Node):
         self.input = None
         self.wait_timer = self.create_timer(0.01, self.subscribe_when_read)
         self.subscribe_when_read()
-        # the reset handshake (cartpole_sim/protocol.py, step 1): each start of the run is
+        # the reset handshake (cartpole_sim/runtime/protocol.py, step 1): each start of the run is
         # acknowledged once input and output are matched, so no first frame goes unheard
         self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
         self.create_subscription(DiagnosticArray, proto.EPISODE_TOPIC, self.on_episode, proto.EPISODE_QOS)

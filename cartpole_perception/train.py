@@ -29,8 +29,8 @@ import torch
 from cartpole_sim.result_store import display_path
 from tqdm import tqdm
 
-from .cnn import DEFAULT_ARCH, SPECS, FixationCNN, preprocess
-from .dataset import load
+from cartpole_perception.cnn import DEFAULT_ARCH, SPECS, FixationCNN, preprocess
+from cartpole_perception.dataset import load
 
 SCHEDULES = ("cosine", "onecycle")
 CHECKPOINT_VERSION = 1

@@ -17,9 +17,9 @@ import sys
 
 from cartpole_sim.cells import cell_name
 
-from .dataset import generate
-from .estimator import model_path
-from .train import TrainConfig, train
+from cartpole_perception.dataset import generate
+from cartpole_perception.estimator import model_path
+from cartpole_perception.train import TrainConfig, train
 
 PAPER_BUDGET = {"images": 40000, "max_epochs": 1000}  # Sec. 3.2 and Appendix G
 

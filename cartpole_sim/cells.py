@@ -3,7 +3,7 @@
 A cell is what the paper's Tab. 1 indexes, plus the plant: a sensor (what the controller's z
 comes from: ``true`` the exact fixation depth, ``depth`` or ``rgb`` a CNN on that camera), a
 fixation height l0 [m], and the pole model the sim runs (``point_mass``, the paper's theory and
-our default, or ``uniform_rod``, what the paper's PyBullet ran; cartpole_sim/model.py).
+our default, or ``uniform_rod``, what the paper's PyBullet ran; cartpole_sim/plant/model.py).
 
 Every file made for a cell is named from ``cell_name``: ``<sensor>_l0_<l0:.2f>`` for the point
 mass, with ``_rod`` appended for the uniform rod, so a point-mass cell never picks up a rod
@@ -16,14 +16,14 @@ file by name:
   cartpole_perception/models/<sensor>_l0_<l0:.2f>.pt   scripts/train_perception.py
 
 The CNNs are named without the plant: the rod and the point mass have the same geometry
-(only the pole's inertial block differs, cartpole_sim/urdf.py), so a camera image maps to the
+(only the pole's inertial block differs, cartpole_sim/plant/urdf.py), so a camera image maps to the
 same z on both plants and one model serves both.
 """
 from __future__ import annotations
 
 import re
 
-from .model import POLE_MODELS
+from cartpole_sim.plant.model import POLE_MODELS
 
 FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # the paper's l0 [m] (Tab. 1)
 SENSORS = ("true", "depth", "rgb")

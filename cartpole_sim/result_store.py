@@ -93,7 +93,7 @@ class ResultStore:
     made, so a killed run loses no finished row; the last row of a key wins and a line torn by
     a kill is skipped. Nothing is written until put(). The one store of the project: the
     sweep's finished cells (cartpole_sim/experiments/sweep.py) and the control report's designs
-    (cartpole_control/control_report.py)."""
+    (cartpole_control/studies/control_report.py)."""
 
     def __init__(self, path: str) -> None:
         self.path = path

@@ -2,9 +2,9 @@
 and, with bag:=DIR, the recorder.
 
 The nodes and their parameters are exactly those scripts/run_graph.py starts
-(cartpole_sim/graph.py: node_commands), so the handshakes (who waits for whom at start, the
+(cartpole_sim/runtime/node_table.py: node_commands), so the handshakes (who waits for whom at start, the
 lockstep's readers) hold as they do there. The graph holds its ROS_DOMAIN_ID for as long as the
-launch runs (cartpole_sim/domains.py): domain_id:=N takes that id (refused if another graph on
+launch runs (cartpole_sim/runtime/domains.py): domain_id:=N takes that id (refused if another graph on
 this host holds it), left empty a free one is taken and logged. When the sim has run its
 episodes it exits and the launch shuts the other nodes down; Ctrl-C stops them all.
 
@@ -29,9 +29,10 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 
 from cartpole_sim.cells import SENSORS
-from cartpole_sim.graph import CONTROLLERS, WORK_ROOT, GraphSpec, graph_env, hold_domain, node_commands
-from cartpole_sim.model import POLE_MODELS
-from cartpole_sim.run_identity import new_run_id
+from cartpole_sim.runtime.graph import WORK_ROOT, hold_domain
+from cartpole_sim.runtime.node_table import CONTROLLERS, GraphSpec, graph_env, node_commands
+from cartpole_sim.plant.model import POLE_MODELS
+from cartpole_sim.runtime.run_identity import new_run_id
 
 ARGUMENTS = (
     ("controller", "hinf", f"the controller node: one of {sorted(CONTROLLERS)}"),

@@ -42,8 +42,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.datasets < 1:
         ap.error("--datasets must be at least 1")
-    from cartpole_control.arxhk_candidates import CandidatesPlan, run_candidates
-    from cartpole_control.cell_data import MissingData
+    from cartpole_control.studies.arxhk_candidates import CandidatesPlan, run_candidates
+    from cartpole_control.sysid.cell_data import MissingData
 
     command = "python scripts/arxhk_candidates.py " + " ".join(sys.argv[1:] if argv is None else argv)
     given = {k: v for k, v in (("bags_root", a.bags_root), ("out", a.out), ("cache", a.cache)) if v is not None}

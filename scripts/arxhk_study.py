@@ -57,8 +57,8 @@ def main(argv=None) -> int:
         ap.error("--datasets and --episodes must be at least 1")
     import torch
 
-    from cartpole_control.arxhk_study import StudyPlan, run_study
-    from cartpole_control.cell_data import MissingData
+    from cartpole_control.studies.arxhk_study import StudyPlan, run_study
+    from cartpole_control.sysid.cell_data import MissingData
 
     torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend
     command = "python scripts/arxhk_study.py " + " ".join(sys.argv[1:] if argv is None else argv)

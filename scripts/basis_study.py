@@ -23,7 +23,7 @@ import json
 import os
 import sys
 
-# cartpole_control.basis_study.BASES (test/test_scripts_cli.py checks the copy); the package is
+# cartpole_control.studies.basis_study.BASES (test/test_scripts_cli.py checks the copy); the package is
 # imported after parsing, so that --help needs neither python-control nor torch
 BASES = ("physical", "modal", "observable", "reachable")
 
@@ -49,8 +49,8 @@ def main(argv=None) -> int:
         ap.error("fixations must be in (0, 1]")
     if a.iterations < 1:
         ap.error("--iterations must be >= 1")
-    from cartpole_control.basis_study import basis_document, basis_rows, tab2_angles
-    from cartpole_control.weight_selection import chosen_weights
+    from cartpole_control.studies.basis_study import basis_document, basis_rows, tab2_angles
+    from cartpole_control.synthesis.weight_selection import chosen_weights
 
     eps, nu = chosen_weights()
     weights = {"true z": (eps["true"], nu["true"]), "images": (eps["depth"], nu["depth"])}

@@ -4,7 +4,7 @@
 Measures, in one run on one machine (issue 8; cartpole_sim/experiments/bench.py):
   (a) lockstep steps/s through the ROS graph (sim -> perception -> controller -> sim) for each
       --sensors x --controllers cell, --episodes episodes from seed --seed;
-  (b) the same loop in-process through the Gymnasium env (cartpole_control/z_history_env.py:
+  (b) the same loop in-process through the Gymnasium env (cartpole_control/sac/z_history_env.py:
       the same sim, perception model and controller, no ROS), the reference; one torch
       thread, as in the nodes;
   (c) the per-stage compute floor, median ms per call: physics step, render, CNN inference
@@ -20,7 +20,7 @@ into compute (the floor of (c)) and what the graph adds; the report names the la
 (d) and (e) size their episode counts from (a)'s mean episode length, 1.3x over, so they run
 at least about the steps asked; the report gives the steps run.
 
-Controllers: H-infinity is the cell's shipped default (cartpole_control/hinf.py, "best"); SAC
+Controllers: H-infinity is the cell's shipped default (cartpole_control/synthesis/hinf.py, "best"); SAC
 is the shipped policy where one exists, else an untrained policy of the deployed shape (its
 cost per step does not depend on its weights; the report says which). Writes OUT/bench.json
 and OUT/bench.md; with --json the last stdout line is a JSON object with graph_steps_per_s and

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Record system-identification data: the graph in lockstep under the excitation of Sec. 3.2.
 
-Every frame is answered with u ~ U[-10, 10] N i.i.d. (cartpole_control/excitation_node.py);
+Every frame is answered with u ~ U[-10, 10] N i.i.d. (cartpole_control/nodes/excitation_node.py);
 episodes start from ||x(0)||_inf <= 0.05 and run until |h| > 0.6 m, |theta| > 15 deg or 500
 steps. Each cell (fixation l0, sensor) is recorded as parts of --part-episodes episodes,
 OUT/<sensor>_l0_<l0>/part_<k>/ (rosbag2 MCAP with z, u and the full state), each with its own
@@ -21,7 +21,7 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# copies of cartpole_sim.cells.SENSORS and cartpole_sim.model.POLE_MODELS (test/test_scripts_cli.py
+# copies of cartpole_sim.cells.SENSORS and cartpole_sim.plant.model.POLE_MODELS (test/test_scripts_cli.py
 # checks them); the package is imported after parsing, so that --help needs no ROS
 SENSORS = ("true", "depth", "rgb")
 POLE_MODELS = ("point_mass", "uniform_rod")
@@ -58,7 +58,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from cartpole_control.sysid.collection import collect_cell
-    from cartpole_sim.graph import GraphError
+    from cartpole_sim.runtime.graph import GraphError
 
     cells = [(f, s) for f in a.fixations for s in a.sensors]
     command = " ".join(["python", "scripts/collect_sysid.py"] + (argv if argv is not None else sys.argv[1:]))

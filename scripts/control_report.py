@@ -31,7 +31,7 @@ carries gamma, ||T||_inf with the true plant and the Theorem 1 bound. Results ar
 --cache (runs/control/cache.jsonl, not committed) as they are computed, so an interrupted report
 resumes; an entry is keyed on the code that computed it and on its input (the bags' data, the
 CNN's weights, the controller file), so changed code or data is recomputed
-(cartpole_control/result_cache.py). Without the bags a report needs, it writes nothing and exits
+(cartpole_control/studies/result_cache.py). Without the bags a report needs, it writes nothing and exits
 2 naming the scripts/collect_sysid.py command that records them. epsilon per sensor is
 read from cartpole_control/controllers/epsilon.json (scripts/synthesize.py --epsilon auto),
 else the paper's values. With --json the last stdout line is a JSON list of objects with
@@ -62,16 +62,16 @@ import sys
 # Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
 # package is imported after parsing, so that --help needs neither python-control nor torch.
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SYSID_ROOT = os.path.join(ROOT, "bags", "sysid")  # cartpole_control.cell_data.SYSID_ROOT
-DEFAULT_OUT = os.path.join(ROOT, "reports", "control")  # cartpole_control.control_report.default_out()
-IO_METHODS = ("arxhk", "n4sid")  # cartpole_control.ident_check.IO_METHODS
-NOISE_SIGMAS_M = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.013)  # cartpole_control.noise_study.NOISE_SIGMAS_M
-CACHE_DIR = os.path.join(ROOT, "runs", "control")  # cartpole_control.result_cache.CACHE_DIR
-BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # cartpole_control.sample_complexity.BUDGETS
-# cartpole_control.weight_selection.WEIGHTS_FILE
+SYSID_ROOT = os.path.join(ROOT, "bags", "sysid")  # cartpole_control.sysid.cell_data.SYSID_ROOT
+DEFAULT_OUT = os.path.join(ROOT, "reports", "control")  # cartpole_control.studies.control_report.default_out()
+IO_METHODS = ("arxhk", "n4sid")  # cartpole_control.studies.ident_check.IO_METHODS
+NOISE_SIGMAS_M = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.013)  # cartpole_control.studies.noise_study.NOISE_SIGMAS_M
+CACHE_DIR = os.path.join(ROOT, "runs", "control")  # cartpole_control.studies.result_cache.CACHE_DIR
+BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # cartpole_control.studies.sample_complexity.BUDGETS
+# cartpole_control.synthesis.weight_selection.WEIGHTS_FILE
 WEIGHTS_FILE = os.path.join(ROOT, "cartpole_control", "controllers", "epsilon.json")
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 
 PAPER_WEIGHTS_FILE = os.path.join(os.path.dirname(WEIGHTS_FILE), "paper_weights.json")
 
@@ -125,8 +125,8 @@ def main(argv=None) -> int:
         ap.error(f"--weights: no such file: {a.weights}")
     import torch
 
-    from cartpole_control.cell_data import MissingData
-    from cartpole_control.control_report import ReportPlan, run_report
+    from cartpole_control.sysid.cell_data import MissingData
+    from cartpole_control.studies.control_report import ReportPlan, run_report
 
     torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend (see Perception)
     plan = ReportPlan(a.fixations, a.sensors, a.budgets, a.datasets, a.iterations, a.bags_root, a.out, a.cache,

@@ -25,9 +25,9 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
 # package is imported after parsing, so that --help needs neither python-control nor torch.
-METHODS = ("fullstate", "arxhk", "n4sid")  # cartpole_control.design.METHODS
+METHODS = ("fullstate", "arxhk", "n4sid")  # cartpole_control.synthesis.design.METHODS
 VARIANTS = ("okid", "appendix_b", "integrators")  # cartpole_control.sysid.arxhk.VARIANTS; the first is the default
-POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 
 
 def bag_cell(path: str) -> tuple[str, str | None]:
@@ -73,11 +73,11 @@ def main(argv=None) -> int:
         ap.error("--samples and --datasets must be >= 1")
     import numpy as np
 
-    from cartpole_control.design import identify
-    from cartpole_control.limits import poles_and_zeros
+    from cartpole_control.synthesis.design import identify
+    from cartpole_control.synthesis.limits import poles_and_zeros
     from cartpole_control.sysid.trajectories import from_bags, total_samples
     from cartpole_sim.cells import cell_name
-    from cartpole_sim.model import CartpoleParams
+    from cartpole_sim.plant.model import CartpoleParams
 
     try:
         trajs = from_bags(a.bags)

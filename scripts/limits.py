@@ -19,8 +19,8 @@ import sys
 
 # Copies of the package's constants (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no python-control.
-DISCRETIZATIONS = ("euler", "zoh")  # cartpole_control.limits.DISCRETIZATIONS
-POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+DISCRETIZATIONS = ("euler", "zoh")  # cartpole_control.synthesis.limits.DISCRETIZATIONS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 
 
 def fmt(values) -> str:
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     bad = [f for f in a.fixations if not 0 < f <= 1.0]
     if bad:
         ap.error(f"fixations must be in (0, 1], got {bad}")
-    from cartpole_control.limits import limits_table
+    from cartpole_control.synthesis.limits import limits_table
 
     rows = limits_table(a.fixations, a.pole_models, a.discretizations)
     print(f"{'l0':>5}  {'pole':<11} {'disc':<5} {'bound':>8}  poles / zeros")

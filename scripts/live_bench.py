@@ -24,8 +24,8 @@ CLIENT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "live_client.p
 # Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no ROS.
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac")  # the keys of cartpole_sim.graph.CONTROLLERS
-CLIENT_TOPICS = ("depth", "layout", "all")  # the keys of cartpole_sim.live_bench.CLIENT_TOPICS
+CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac")  # the keys of cartpole_sim.runtime.graph.CONTROLLERS
+CLIENT_TOPICS = ("depth", "layout", "all")  # the keys of cartpole_sim.experiments.live_bench.CLIENT_TOPICS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    from cartpole_sim.live_bench import LiveBenchSpec, run
+    from cartpole_sim.experiments.live_bench import LiveBenchSpec, run
 
     try:
         spec = LiveBenchSpec(controller=a.controller, sensor=a.sensor, images=a.images, fixation_m=a.fixation,

@@ -13,7 +13,7 @@ advertised, messages and bytes per topic, the first and last receive times.
 --out FILE writes one JSON line per message: topic, log_time_ns, stamp_ns (header stamp, if
 any) and the decoded values the tests compare (force.x, point.x, image size and CRC-32, joint
 positions, JSON messages). --slow subscribes and then never reads (a client that falls behind).
-The client is cartpole_sim/live_client.py. The tests and the live benchmark use this script;
+The client is cartpole_sim/live/client.py. The tests and the live benchmark use this script;
 it is also a quick check of a running live view:
 
   python scripts/live_client.py --port 8765 --duration 5
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
         ap.error(f"--port must be in [1, 65535], got {a.port}")
     if a.duration <= 0 or a.connect_timeout < 0:
         ap.error("--duration must be > 0 and --connect-timeout >= 0")
-    from cartpole_sim.live_client import receive
+    from cartpole_sim.live.client import receive
 
     try:
         summary = receive(a.host, a.port, a.topics, a.duration, a.connect_timeout, a.out,

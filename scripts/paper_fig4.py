@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.datasets < 1 or a.trials < 1 or any(b < 1 for b in a.budgets):
         ap.error("--datasets, --trials and every budget must be at least 1")
-    from cartpole_control.cell_data import MissingData
+    from cartpole_control.sysid.cell_data import MissingData
     from cartpole_sim.experiments.paper_fig4 import Fig4Plan, run_fig4
 
     command = "python scripts/paper_fig4.py " + " ".join(sys.argv[1:] if argv is None else argv)

@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.datasets < 1 or a.episodes < 1 or a.workers < 1:
         ap.error("--datasets, --episodes and --workers must be at least 1")
-    from cartpole_control.cell_data import MissingData
+    from cartpole_control.sysid.cell_data import MissingData
     from cartpole_sim.experiments.paper_protocol import ProtocolPlan, run_protocol
 
     args = [x for x in (sys.argv[1:] if argv is None else argv) if x != "--report-only"]

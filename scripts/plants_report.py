@@ -59,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     a = build_parser().parse_args(argv)
     from cartpole_sim.experiments.plant_comparison import perception_error_by_plant, write_report
-    from cartpole_sim.experiments.sweep import grid
+    from cartpole_sim.experiments.sweep import SweepOptions, grid
     from cartpole_sim.experiments.sweep_report import missing_models, run_and_report
 
     rod_out = os.path.dirname(a.rod)
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
             return 2
         try:
             run_and_report(cells, rod_out, os.path.join(ROOT, "bags", "sweep", "plants_rod"), command,
-                           workers=a.workers, store_dir=store)
+                           SweepOptions(workers=a.workers), store_dir=store)
             # the rod sweep's report over every stored rod cell, whichever run made it
             every = grid(a.fixations, list(SENSORS), list(CONTROLLERS), [0], a.episodes, ("uniform_rod",))
             run_and_report(every, rod_out, "", command, report_only=True, store_dir=store)

@@ -11,7 +11,7 @@ finished, with "interrupted": true, then exits 130 (SIGINT) or 143 (SIGTERM).
 
 With --live, a live view node serves the running graph over the Foxglove WebSocket protocol on
 ws://localhost:8765 (--live-port): open Foxglove, Open connection > Foxglove WebSocket, that URL,
-and import the layout cartpole_sim/foxglove_layout.json. The sim never waits for it; a slow or
+and import the layout cartpole_sim/live/foxglove_layout.json. The sim never waits for it; a slow or
 absent client only loses messages. The JSON line then holds "live" (what it received, forwarded
 and throttled, what DDS dropped before it, clients). A port in use exits 2 before any node starts.
 
@@ -37,8 +37,8 @@ import sys
 # Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no ROS.
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac")  # the keys of cartpole_sim.graph.CONTROLLERS
-POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac")  # the keys of cartpole_sim.runtime.graph.CONTROLLERS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "(needs root or CAP_SYS_NICE; the result's 'scheduler' says what ran)")
     ap.add_argument("--hinf-method", choices=("best", "fullstate", "arxhk", "n4sid"), default=None,
                     help="--controller hinf: the identification method of the shipped controller "
-                         "(default best: the cell's best-scoring shipped one, cartpole_control/hinf.py)")
+                         "(default best: the cell's best-scoring shipped one, cartpole_control/synthesis/hinf.py)")
     ap.add_argument("--live", action="store_true",
                     help="serve the running graph to Foxglove over WebSocket (ws://localhost:PORT, see "
                          "--live-port); the sim never waits for it")
@@ -117,9 +117,9 @@ def main(argv=None) -> int:
         ap.error("--lockstep-timeout applies to --mode lockstep only")
     if a.shared_domain and a.domain_id is None:
         ap.error("--shared-domain needs --domain-id")
-    from cartpole_sim.domains import introspect_hint
-    from cartpole_sim.graph import DomainInUse, GraphError, GraphInterrupted, GraphSpec, raise_on_signals, run_graph
-    from cartpole_sim.live_view import PortInUse, check_port_free
+    from cartpole_sim.runtime.domains import introspect_hint
+    from cartpole_sim.runtime.graph import DomainInUse, GraphError, GraphInterrupted, GraphSpec, raise_on_signals, run_graph
+    from cartpole_sim.runtime.ports import PortInUse, check_port_free
 
     spec = GraphSpec(controller=a.controller, sensor=a.sensor, fixation=a.fixation,
                      pole_model=a.pole_model, episodes=a.episodes, mode=a.mode, seed=a.seed,

@@ -2,7 +2,7 @@
 """SAC by the paper's protocol and the ladder of departures: reports/sac/paper_protocol.{json,md} (issue 39).
 
 Reads what the runs wrote: each rung's policy metadata (cartpole_control/policies/*.json, from
-scripts/train_sac.py; the rungs and their flags are in cartpole_control/sac_protocol.py) and
+scripts/train_sac.py; the rungs and their flags are in cartpole_control/sac/protocol.py) and
 the results.json of sweeps run with --sac-recipe paper (100 graph episodes per policy). Trains
 and runs nothing.
 
@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     missing = [p for p in a.sweeps if not os.path.exists(p)]
     if missing:
         ap.error(f"no such sweep results: {', '.join(missing)}")
-    from cartpole_control.sac_protocol import write_report
+    from cartpole_control.sac.protocol import write_report
 
     command = "python scripts/sac_protocol_report.py " + " ".join(sys.argv[1:] if argv is None else argv)
     kw = {"out": a.out} if a.out else {}

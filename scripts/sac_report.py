@@ -9,7 +9,7 @@ runs in reports/sac_ablation/ if present, and writes to --out (default reports/s
   curves.png  running mean (20 episodes) of the training reward against env steps per cell,
               as the paper's Fig. 5
 Nothing is trained or evaluated here. With --json the last stdout line is the list of rows.
-The logic is cartpole_control/sac_report.py.
+The logic is cartpole_control/studies/sac_report.py.
 
 Example:
   python scripts/sac_report.py
@@ -24,9 +24,9 @@ import sys
 # Copies of the package's paths (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no SciPy.
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-POLICY_DIR = os.path.join(ROOT, "cartpole_control", "policies")  # cartpole_control.sac.POLICY_DIR
-REPORT_DIR = os.path.join(ROOT, "reports", "sac")  # cartpole_control.sac_report.REPORT_DIR
-ABLATION_DIR = os.path.join(ROOT, "reports", "sac_ablation")  # cartpole_control.sac_report.ABLATION_DIR
+POLICY_DIR = os.path.join(ROOT, "cartpole_control", "policies")  # cartpole_control.sac.policy.POLICY_DIR
+REPORT_DIR = os.path.join(ROOT, "reports", "sac")  # cartpole_control.studies.sac_report.REPORT_DIR
+ABLATION_DIR = os.path.join(ROOT, "reports", "sac_ablation")  # cartpole_control.studies.sac_report.ABLATION_DIR
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     a = build_parser().parse_args(argv)
-    from cartpole_control.sac_report import MissingPolicies, write_report
+    from cartpole_control.studies.sac_report import MissingPolicies, write_report
 
     try:
         lines, rows = write_report(a.out, POLICY_DIR, a.ablation_dir)

@@ -8,7 +8,7 @@ history, for --steps env steps; then evaluates the deterministic policy on --eva
 episodes from a seed it never trained on. Nothing ships: the log goes to OUT/episodes.csv and
 the last stdout line is a JSON object with the training curve (mean reward per 5,000 steps)
 and the evaluation. Compare with the z-history curves of cartpole_control/policies/*.png.
-The logic is cartpole_control/sac_state_baseline.py.
+The logic is cartpole_control/sac/state_baseline.py.
 
 Example:
   python scripts/sac_state_baseline.py --fixation 1.0 --steps 20000
@@ -20,7 +20,7 @@ import json
 import os
 import sys
 
-# cartpole_control.sac_state_baseline.OUT_DIR (test/test_scripts_cli.py checks the copy); the package
+# cartpole_control.sac.state_baseline.OUT_DIR (test/test_scripts_cli.py checks the copy); the package
 # is imported after parsing, so that --help needs neither torch nor stable-baselines3
 OUT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "sac_state")
 
@@ -41,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    from cartpole_control.sac_state_baseline import check_budget, train_state_baseline
+    from cartpole_control.sac.state_baseline import check_budget, train_state_baseline
 
     try:
         check_budget(a.steps, a.eval_episodes)

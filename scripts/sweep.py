@@ -46,7 +46,7 @@ CONTROLLERS = ("hinf", "sac")  # cartpole_sim.cells.CONTROLLERS
 FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # cartpole_sim.cells.FIXATIONS
 SAC_RECIPES = ("shipped", "paper")  # the keys of cartpole_sim.cells.SAC_RECIPES
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 BACKENDS = ("local", "ray")  # cartpole_sim.experiments.sweep.BACKENDS
 
 
@@ -96,7 +96,7 @@ def main(argv=None) -> int:
         ap.error("--address needs --backend ray")
     if a.fresh and a.report_only:
         ap.error("--fresh and --report-only exclude each other")
-    from cartpole_sim.experiments.sweep import grid
+    from cartpole_sim.experiments.sweep import SweepOptions, grid
     from cartpole_sim.experiments.sweep_report import missing_models, run_and_report
 
     cells = grid(a.fixations, a.sensors, a.controllers, a.seeds, a.episodes, a.pole_models, a.sac_recipe)
@@ -109,8 +109,8 @@ def main(argv=None) -> int:
     store = a.store or os.path.join(ROOT, "runs", "sweep", name)
     command = " ".join(["python", "scripts/sweep.py"] + (argv if argv is not None else sys.argv[1:]))
     try:
-        rep = run_and_report(cells, a.out, bags, command, a.backend, a.workers, a.address, a.bag_images,
-                             a.timeout, a.fresh, a.report_only, store)
+        options = SweepOptions(a.backend, a.workers, a.address, a.bag_images, a.timeout)
+        rep = run_and_report(cells, a.out, bags, command, options, a.fresh, a.report_only, store)
     except FileNotFoundError as e:
         print(f"sweep: {e}", file=sys.stderr)
         return 2

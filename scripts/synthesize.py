@@ -18,7 +18,7 @@ controllers/epsilon.json). The paper's values were 5e-3 (true z) and 1e-6 (depth
 With --noise-weight auto the output-noise weight nu (hinf_synthesis.py; Appendix C's is 1) is
 cross-validated jointly with epsilon over --epsilon-grid x --noise-weight-grid, the same way:
 what a perception's error costs the loop is measured in the sim with that perception.
-The steps are cartpole_control/shipping.py and weight_selection.py; without the bags of a cell
+The steps are cartpole_control/synthesis/shipping.py and weight_selection.py; without the bags of a cell
 the script exits 2 naming the scripts/collect_sysid.py command that records them.
 
 Examples:
@@ -37,14 +37,14 @@ import sys
 # Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
 # package is imported after parsing, so that --help needs neither python-control nor torch.
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SYSID_ROOT = os.path.join(ROOT, "bags", "sysid")  # cartpole_control.cell_data.SYSID_ROOT
-METHODS = ("fullstate", "arxhk", "n4sid")  # cartpole_control.design.METHODS
-CONTROLLER_DIR = os.path.join(ROOT, "cartpole_control", "controllers")  # cartpole_control.hinf.CONTROLLER_DIR
+SYSID_ROOT = os.path.join(ROOT, "bags", "sysid")  # cartpole_control.sysid.cell_data.SYSID_ROOT
+METHODS = ("fullstate", "arxhk", "n4sid")  # cartpole_control.synthesis.design.METHODS
+CONTROLLER_DIR = os.path.join(ROOT, "cartpole_control", "controllers")  # cartpole_control.synthesis.hinf.CONTROLLER_DIR
 VARIANTS = ("okid", "appendix_b", "integrators")  # cartpole_control.sysid.arxhk.VARIANTS; the first is the default
-EPSILON_GRID = (1e-6, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)  # cartpole_control.weight_selection.EPSILON_GRID
-NOISE_WEIGHT_GRID = (1.0, 10.0, 100.0)  # cartpole_control.weight_selection.NOISE_WEIGHT_GRID
+EPSILON_GRID = (1e-6, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)  # cartpole_control.synthesis.weight_selection.EPSILON_GRID
+NOISE_WEIGHT_GRID = (1.0, 10.0, 100.0)  # cartpole_control.synthesis.weight_selection.NOISE_WEIGHT_GRID
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -92,8 +92,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     import torch
 
-    from cartpole_control.cell_data import MissingData
-    from cartpole_control.shipping import SynthesisPlan, synthesize_cells
+    from cartpole_control.sysid.cell_data import MissingData
+    from cartpole_control.synthesis.shipping import SynthesisPlan, synthesize_cells
 
     torch.set_num_threads(1)  # the CNNs at batch 1: more threads only contend (see Perception)
     if a.samples < 100 or a.datasets < 1:

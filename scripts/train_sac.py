@@ -6,7 +6,7 @@ z_history_env.py) runs the project's sim and the shipped perception model for th
 policy trains on what the graph deploys. Appendix F: alpha = 0.2 (0.01 for RGB), tau = 0.005,
 gamma = 0.99, lr = 3e-4, Adam, actor and critics 256-256 ReLU; reward 1 per step survived,
 episodes of at most 500 steps; up to --max-episodes (paper: 10,000) and --steps env steps.
-Two departures, both in cartpole_control/sac_networks.py: the actor reads the z history in a
+Two departures, both in cartpole_control/sac/networks.py: the actor reads the z history in a
 standardized backward-difference basis (z_features.py: an invertible linear map, scales taken
 on --scale-steps steps of random forces through the cell's perception), and the critics read
 the sim's true state (asymmetric actor-critic; the deployed actor sees only z).
@@ -24,7 +24,7 @@ seed, budget, steps and wall time used, evaluation) and a .png learning curve.
 that cell's CNN (no training): the policies trained on true z take the depth CNN's 0.3 mm error
 (README, SAC).
 
-The logic is cartpole_control/sac_training.py (this script parses the flags).
+The logic is cartpole_control/sac/training.py (this script parses the flags).
 
 Long runs belong in the background:
   nohup python scripts/train_sac.py --fixations 1.0 --sensors true > logs/sac.log 2>&1 &
@@ -46,11 +46,11 @@ import sys
 # Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
 # package is imported after parsing, so that --help needs neither torch nor stable-baselines3.
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEFAULT_FORCES = 10  # cartpole_control.sac.DEFAULT_FORCES
-POLICY_DIR = os.path.join(ROOT, "cartpole_control", "policies")  # cartpole_control.sac.POLICY_DIR
-DATA_DIR = os.path.join(ROOT, "data", "sac")  # cartpole_control.sac_training.DATA_DIR
+DEFAULT_FORCES = 10  # cartpole_control.sac.policy.DEFAULT_FORCES
+POLICY_DIR = os.path.join(ROOT, "cartpole_control", "policies")  # cartpole_control.sac.policy.POLICY_DIR
+DATA_DIR = os.path.join(ROOT, "data", "sac")  # cartpole_control.sac.training.DATA_DIR
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.model.POLE_MODELS
+POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    from cartpole_control.sac_training import TrainingConfig, TrainingError, train_cells
+    from cartpole_control.sac.training import TrainingConfig, TrainingError, train_cells
 
     try:
         config = TrainingConfig.from_namespace(a)

@@ -44,8 +44,8 @@ def main(argv=None) -> int:
 
     import torch
 
-    from cartpole_control.sac import SacController
-    from cartpole_control.sac_training import Validation
+    from cartpole_control.sac.policy import SacController
+    from cartpole_control.sac.training import Validation
 
     torch.set_num_threads(1)
     for path in a.policies:

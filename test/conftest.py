@@ -2,7 +2,7 @@ import random
 
 import pytest
 
-from cartpole_sim import domains
+from cartpole_sim.runtime import domains
 
 
 @pytest.fixture

@@ -12,10 +12,10 @@ import sys
 
 from geometry_msgs.msg import WrenchStamped
 
-from cartpole_control.controller_node import ControllerNode
-from cartpole_control.lqr import LqrController
-from cartpole_sim import protocol as proto
-from cartpole_sim.process import run_node
+from cartpole_control.nodes.controller_node import ControllerNode
+from cartpole_control.synthesis.lqr import LqrController
+from cartpole_sim.runtime import protocol as proto
+from cartpole_sim.runtime.process import run_node
 
 BAD = [float("nan"), float("inf"), float("-inf"), 1e9, 50.0, -50.0]
 SILENT_FRAME = 8

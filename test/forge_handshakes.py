@@ -17,8 +17,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 
-from cartpole_sim import protocol as proto
-from cartpole_sim.process import run_node
+from cartpole_sim.runtime import protocol as proto
+from cartpole_sim.runtime.process import run_node
 
 
 class Forger(Node):

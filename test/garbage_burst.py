@@ -27,7 +27,7 @@ def main() -> int:
     from geometry_msgs.msg import PointStamped, WrenchStamped
     from sensor_msgs.msg import JointState
 
-    from cartpole_sim import protocol as proto
+    from cartpole_sim.runtime import protocol as proto
 
     frame_id = sys.argv[1] if len(sys.argv) > 1 else ""
     rng = np.random.default_rng(11)

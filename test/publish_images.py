@@ -18,11 +18,11 @@ def main(fixation: float) -> int:
     from geometry_msgs.msg import PointStamped
     from sensor_msgs.msg import Image
 
-    from cartpole_sim import protocol as proto
-    from cartpole_sim.camera import Camera, CameraConfig
-    from cartpole_sim.fixation import fixation_depth
-    from cartpole_sim.physics import CartpoleWorld
-    from cartpole_sim.sim_node import image_msg
+    from cartpole_sim.runtime import protocol as proto
+    from cartpole_sim.plant.camera import Camera, CameraConfig
+    from cartpole_sim.plant.fixation import fixation_depth
+    from cartpole_sim.plant.physics import CartpoleWorld
+    from cartpole_sim.nodes.sim_node import image_msg
 
     world = CartpoleWorld(fixation_m=fixation)
     world.reset([0.2, 0.0, 0.1, 0.0])

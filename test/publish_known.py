@@ -41,7 +41,7 @@ def main(seed: int, n: int) -> int:
     from rclpy.duration import Duration
     from sensor_msgs.msg import Image, JointState
 
-    from cartpole_sim import protocol as proto
+    from cartpole_sim.runtime import protocol as proto
 
     rclpy.init()
     node = rclpy.create_node("publish_known")

@@ -1,4 +1,4 @@
-"""The one-change ARXHK study's plain functions (cartpole_control/arxhk_study.py) and its
+"""The one-change ARXHK study's plain functions (cartpole_control/studies/arxhk_study.py) and its
 script, on the sim's own linearization: no bags, no ROS."""
 import os
 
@@ -12,7 +12,7 @@ from test_sysid import linear_episodes, truth
 
 
 def test_study_truncation_keeps_each_trajectory_up_to_the_angle():
-    from cartpole_control.arxhk_study import truncate
+    from cartpole_control.studies.arxhk_study import truncate
 
     data = linear_episodes(30, seed=6)
     cut = truncate(data, 5.0)
@@ -27,8 +27,8 @@ def test_study_truncation_keeps_each_trajectory_up_to_the_angle():
 def test_study_physical_coordinates_keep_the_model_and_match_the_true_state():
     """A similarity: the same poles, zeros and Markov parameters; on an exact model the
     matrices are the linearization's own."""
-    from cartpole_control.arxhk_study import physical_coordinates
-    from cartpole_control.limits import discrete_plant
+    from cartpole_control.studies.arxhk_study import physical_coordinates
+    from cartpole_control.synthesis.limits import discrete_plant
 
     t = truth(0.8)
     m = arxhk.fit(linear_episodes(300, seed=1, fixation_m=0.8))
@@ -41,9 +41,9 @@ def test_study_physical_coordinates_keep_the_model_and_match_the_true_state():
 
 
 def test_study_robustness_is_zero_for_the_true_model_and_grows_with_model_error():
-    from cartpole_control.arxhk_study import robustness
-    from cartpole_control.design import design
-    from cartpole_control.limits import discrete_plant
+    from cartpole_control.studies.arxhk_study import robustness
+    from cartpole_control.synthesis.design import design
+    from cartpole_control.synthesis.limits import discrete_plant
 
     G = discrete_plant(0.8)
     t = truth(0.8)
@@ -72,8 +72,8 @@ def test_study_script_answers_help_at_once_and_names_the_sensors_of_the_package(
 
 
 def test_candidates_table_counts_stable_datasets_and_cells_at_the_target():
-    from cartpole_control.arxhk_candidates import candidates_table
-    from cartpole_control.arxhk_study import Change
+    from cartpole_control.studies.arxhk_candidates import candidates_table
+    from cartpole_control.studies.arxhk_study import Change
 
     cands = (Change("a"), Change("b", {"p": 20}))
     rows = []
@@ -89,8 +89,8 @@ def test_candidates_table_counts_stable_datasets_and_cells_at_the_target():
 
 
 def test_candidates_document_carries_the_reading_kept_beside_it(tmp_path):
-    from cartpole_control.arxhk_candidates import READING_FILE, CandidatesPlan, candidates_document
-    from cartpole_control.arxhk_study import Change
+    from cartpole_control.studies.arxhk_candidates import READING_FILE, CandidatesPlan, candidates_document
+    from cartpole_control.studies.arxhk_study import Change
 
     rows = [{"sensor": "true", "fixation": 1.0, "candidate": "a", "dataset": 0, "stable": True, "rho_true": 0.9}]
     plan = CandidatesPlan(datasets=1, candidates=(Change("a"),), out=str(tmp_path), command="cmd")

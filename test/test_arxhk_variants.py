@@ -4,7 +4,6 @@ Appendix B as written ("appendix_b") and the plant-Markov-parameter route ("okid
 Every tolerance below is a measured figure with a margin, stated beside the assertion; where
 a variant fails, the test pins the failure and its cause rather than hiding it
 (reports/control/arxhk_study.md has the study)."""
-import os
 
 import control
 import numpy as np
@@ -167,7 +166,7 @@ def test_ridge_shrinks_the_arx_coefficients():
 
 
 def test_identify_takes_the_variant_by_name():
-    from cartpole_control.design import identify
+    from cartpole_control.synthesis.design import identify
 
     data = linear_episodes(100, seed=5)
     m = identify(data, "arxhk", 1.0, None, 0, arxhk_variant="appendix_b")

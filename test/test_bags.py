@@ -12,13 +12,14 @@ import yaml
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-from cartpole_sim import protocol as proto
+from cartpole_sim.runtime import protocol as proto
 from cartpole_sim.bags.msgdefs import ros2msg_schema, type_hash
 from cartpole_sim.bags.reader import BagReader, repair
-from cartpole_sim.graph import GraphSpec, graph_env, run_graph
+from cartpole_sim.runtime.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 from publish_known import TOPICS, known_messages
+from stderr_lines import StderrLines
 
 N_KNOWN = 80  # per topic: within the publishers' history depth, so a burst loses nothing
 
@@ -130,22 +131,26 @@ def test_recording_keeps_up_with_lockstep_images(tmp_path, domain_id, images):
 
 
 def graph_with_recorder(domain_id, bag, chunk_size=None):
-    """A long lockstep run recorded by run_graph's recorder; returns (run_graph, recorder pid)."""
+    """A long lockstep run recorded by run_graph's recorder, returned once its sim has started
+    episodes (whatever the load); returns (run_graph, recorder pid, its StderrLines)."""
     from test_graph import children_of, cmdline
 
     argv = [sys.executable, os.path.join(ROOT, "scripts", "run_graph.py"), "--controller", "lqr",
-            "--episodes", "1000", "--domain-id", str(domain_id), "--quiet", "--bag", bag]
+            "--episodes", "1000", "--domain-id", str(domain_id), "--bag", bag]
     if chunk_size:
         argv += ["--bag-chunk-size", str(chunk_size)]
     p = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        rec = [k for k in children_of(p.pid) if "recorder_node" in cmdline(k)]
-        if rec:
-            return p, rec[0]
-        time.sleep(0.1)
-    p.kill()
-    raise AssertionError("no recorder started")
+    err = StderrLines(p)
+    try:
+        err.wait_for("starting episodes", timeout_s=120)
+    except AssertionError:
+        p.kill()
+        raise
+    rec = [k for k in children_of(p.pid) if "recorder_node" in cmdline(k)]
+    if not rec:
+        p.kill()
+        raise AssertionError("no recorder started")
+    return p, rec[0], err
 
 
 def stamps_ns(msgs):
@@ -155,10 +160,11 @@ def stamps_ns(msgs):
 @pytest.mark.parametrize("sig", [pytest.param(signal.SIGINT, marks=pytest.mark.slow), signal.SIGTERM])
 def test_recorder_stopped_by_signal_closes_the_bag(tmp_path, spare_domain_id, sig):
     bag = str(tmp_path / "stopped")
-    graph, recorder = graph_with_recorder(spare_domain_id, bag)
-    time.sleep(8)
+    graph, recorder, lines = graph_with_recorder(spare_domain_id, bag)
+    time.sleep(4)  # a few hundred frames recorded
     os.kill(recorder, sig)
-    _, err = graph.communicate(timeout=60)
+    graph.wait(timeout=60)
+    err = lines.text()
     assert graph.returncode == 1 and "'recorder' exited early with code 0" in err  # it closed cleanly
     assert os.path.exists(os.path.join(bag, "metadata.yaml"))
     msgs, _ = rosbags_messages(bag)
@@ -173,10 +179,10 @@ def test_recorder_stopped_by_signal_closes_the_bag(tmp_path, spare_domain_id, si
 
 def test_sigkilled_recorder_leaves_readable_chunks_and_repair_rebuilds(tmp_path, spare_domain_id):
     bag = str(tmp_path / "killed")
-    graph, recorder = graph_with_recorder(spare_domain_id, bag, chunk_size=16 * 1024)
-    time.sleep(8)
+    graph, recorder, lines = graph_with_recorder(spare_domain_id, bag, chunk_size=16 * 1024)
+    time.sleep(4)
     os.kill(recorder, signal.SIGKILL)
-    graph.communicate(timeout=60)
+    graph.wait(timeout=60)
     assert graph.returncode == 1
     assert not os.path.exists(os.path.join(bag, "metadata.yaml"))
     reader = BagReader(bag)

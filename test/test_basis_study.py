@@ -1,11 +1,11 @@
-"""The state-basis study behind Tab. 2's full-state column (cartpole_control/basis_study.py)."""
+"""The state-basis study behind Tab. 2's full-state column (cartpole_control/studies/basis_study.py)."""
 import json
 
 import numpy as np
 import pytest
 
-from cartpole_control.basis_study import BASES, basis_markdown, basis_rows, plant_in_basis, tab2_angles
-from cartpole_control.limits import discrete_plant
+from cartpole_control.studies.basis_study import BASES, basis_markdown, basis_rows, plant_in_basis, tab2_angles
+from cartpole_control.synthesis.limits import discrete_plant
 
 
 def frequency_response(m, w):

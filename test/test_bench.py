@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from cartpole_sim.proc_memory import MemorySampler
+from cartpole_sim.runtime.proc_memory import MemorySampler
 from cartpole_sim.experiments.stage_floor import floor_by_sensor
-from cartpole_sim.step_profile import split_profile, step_profile
+from cartpole_sim.runtime.step_profile import split_profile, step_profile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

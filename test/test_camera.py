@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from cartpole_sim.camera import Camera, CameraConfig
-from cartpole_sim.physics import CartpoleWorld
-from cartpole_sim.sim_node import camera_info_msg
-from cartpole_sim.urdf import PIVOT_HEIGHT_M, POLE_RADIUS_M
+from cartpole_sim.plant.camera import Camera, CameraConfig
+from cartpole_sim.plant.physics import CartpoleWorld
+from cartpole_sim.nodes.sim_node import camera_info_msg
+from cartpole_sim.plant.urdf import PIVOT_HEIGHT_M, POLE_RADIUS_M
 
 BACKGROUND_RGB = 255  # TinyRenderer clears to white
 

@@ -9,7 +9,7 @@ import pytest
 
 from cartpole_sim.cells import (cell_name, check_same_plant, hinf_file, parse_cell_name,
                                 recorded_pole_model, sac_file)
-from cartpole_sim.graph import GraphSpec, node_commands
+from cartpole_sim.runtime.graph import GraphSpec, node_commands
 from cartpole_sim.experiments.sweep import Cell, grid
 from cartpole_sim.experiments.sweep_report import aggregate, missing_models, trends
 
@@ -71,14 +71,14 @@ def test_missing_rod_files_are_named_with_the_flag_that_makes_them():
 def _save_hinf(path, pole_model):
     import control
 
-    from cartpole_control.hinf import save_controller
+    from cartpole_control.synthesis.hinf import save_controller
 
     K = control.ss(np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.array([[-50.0]]), 0.02)
     save_controller(str(path), K, {} if pole_model is None else {"pole_model": pole_model})
 
 
 def test_a_rod_controller_is_never_loaded_for_a_point_mass_cell(tmp_path):
-    from cartpole_control.hinf import HinfController, controller_path
+    from cartpole_control.synthesis.hinf import HinfController, controller_path
 
     _save_hinf(tmp_path / "hinf_n4sid_true_l0_0.90_rod.json", "uniform_rod")
     path = controller_path("true", 0.9, "best", str(tmp_path), pole_model="uniform_rod")
@@ -92,15 +92,15 @@ def test_a_rod_controller_is_never_loaded_for_a_point_mass_cell(tmp_path):
 
 def test_the_sac_node_refuses_a_policy_made_for_the_other_plant(tmp_path, domain_id):
     """A rod policy passed to a point-mass cell exits 2 at start, naming both plants."""
-    from cartpole_control.sac import policy_path
-    from cartpole_sim.graph import graph_env
+    from cartpole_control.sac.policy import policy_path
+    from cartpole_sim.runtime.graph import graph_env
 
     src = policy_path("true", 1.0)  # a shipped point-mass policy, relabelled as a rod one
     dst = tmp_path / "sac_true_l0_1.00_rod.zip"
     dst.write_bytes(open(src, "rb").read())
     meta = json.load(open(os.path.splitext(src)[0] + ".json"))
     (tmp_path / "sac_true_l0_1.00_rod.json").write_text(json.dumps({**meta, "pole_model": "uniform_rod"}))
-    p = subprocess.run([sys.executable, "-m", "cartpole_control.sac_node", "--ros-args",
+    p = subprocess.run([sys.executable, "-m", "cartpole_control.nodes.sac_node", "--ros-args",
                         "-p", f"policy_path:={dst}", "-p", "pole_model:=point_mass"],
                        env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
@@ -109,10 +109,10 @@ def test_the_sac_node_refuses_a_policy_made_for_the_other_plant(tmp_path, domain
 
 def test_the_hinf_node_refuses_a_controller_made_for_the_other_plant(tmp_path, domain_id):
     """A point-mass controller file given to a rod cell exits 2 at start, naming both plants."""
-    from cartpole_sim.graph import graph_env
+    from cartpole_sim.runtime.graph import graph_env
 
     _save_hinf(tmp_path / "hinf.json", "point_mass")
-    p = subprocess.run([sys.executable, "-m", "cartpole_control.hinf_node", "--ros-args",
+    p = subprocess.run([sys.executable, "-m", "cartpole_control.nodes.hinf_node", "--ros-args",
                         "-p", f"controller_path:={tmp_path / 'hinf.json'}", "-p", "pole_model:=uniform_rod"],
                        env=graph_env(domain_id), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
@@ -120,7 +120,7 @@ def test_the_hinf_node_refuses_a_controller_made_for_the_other_plant(tmp_path, d
 
 
 def test_a_sac_recipe_names_the_policy_train_sac_writes_for_it():
-    from cartpole_control.sac_training import TrainingConfig, policy_stem
+    from cartpole_control.sac.training import TrainingConfig, policy_stem
 
     paper = TrainingConfig(critic="z", actor_input="raw", forces=0, pole_model="uniform_rod")
     assert sac_file("true", 1.0, "uniform_rod", "paper") == "sac_true_l0_1.00_critic-z_raw_u0_rod.zip"

@@ -10,20 +10,20 @@ import sys
 import numpy as np
 import pytest
 
-import cartpole_control.design_rows as design_rows
-from cartpole_control.cell_data import CellData, MissingData, collect_command, missing_cells, require_cells
-from cartpole_control.closed_loop_noise import closed_loop_table
-from cartpole_control.control_report import ReportPlan, results_json, ReportRows, run_report, table_name
-from cartpole_control.ident_check import roots
-from cartpole_control.noise_study import noise_table, noisy
-from cartpole_control.result_cache import trajectories_digest
-from cartpole_control.shipped_table import shipped_rows
-from cartpole_control.shipping import pick_median
+import cartpole_control.studies.design_rows as design_rows
+from cartpole_control.sysid.cell_data import CellData, MissingData, collect_command, missing_cells, require_cells
+from cartpole_control.studies.closed_loop_noise import closed_loop_table
+from cartpole_control.studies.control_report import ReportPlan, results_json, ReportRows, run_report, table_name
+from cartpole_control.studies.ident_check import roots
+from cartpole_control.studies.noise_study import noise_table, noisy
+from cartpole_control.studies.result_cache import trajectories_digest
+from cartpole_control.studies.shipped_table import shipped_rows
+from cartpole_control.synthesis.shipping import pick_median
 from cartpole_control.sysid.trajectories import Trajectory, total_samples
-from cartpole_control.tab2 import tab2_document, tab2_markdown, tab2_rows
-from cartpole_control.weight_selection import chosen_weights, weights_key
-from cartpole_sim.episode import EpisodeRules
-from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
+from cartpole_control.studies.tab2 import tab2_document, tab2_markdown, tab2_rows
+from cartpole_control.synthesis.weight_selection import chosen_weights, weights_key
+from cartpole_sim.plant.episode import EpisodeRules
+from cartpole_sim.plant.model import CartpoleParams, output_matrix, zoh_discretization
 from cartpole_sim.result_store import ResultStore, cache_key, source_digest, source_files
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -76,8 +76,8 @@ def test_source_files_expand_a_package_and_refuse_a_missing_path(tmp_path):
 
 def test_the_design_rows_key_covers_the_synthesis_the_identification_and_the_perception():
     files = source_files(design_rows.DESIGN_ROW_SOURCES)
-    for f in ("cartpole_control/design.py", "cartpole_control/hinf_synthesis.py", "cartpole_control/sysid/n4sid.py",
-              "cartpole_control/stabilized_angle.py", "cartpole_perception/estimator.py"):
+    for f in ("cartpole_control/synthesis/design.py", "cartpole_control/synthesis/hinf_synthesis.py", "cartpole_control/sysid/n4sid.py",
+              "cartpole_control/evaluation/stabilized_angle.py", "cartpole_perception/estimator.py"):
         assert f.replace("/", os.sep) in files
 
 
@@ -125,7 +125,7 @@ def test_design_row_is_computed_once_then_reused_and_recomputed_when_the_code_ch
                                                                                          monkeypatch):
     cell = cell_of(linear_episodes(40))
     cache = ResultStore(str(tmp_path / "c.jsonl"))
-    args = (cache, cell, "fullstate", 1.0, 1000, 0, 0.01, ["true"], "true", 3)
+    args = (cache, cell, design_rows.DesignSpec("fullstate", 1.0, 1000, 0, 0.01, ("true",), "true", 3))
     r = design_rows.design_row(*args)
     assert r["stable_with_true"] and r["angles"] == {"true": 1.25} and r["samples"] == 1000
     assert r["hinf_T"] >= r["bound"] > 1.0  # Theorem 1 at l0 = 1 (ZOH: 1.055)
@@ -140,10 +140,10 @@ def test_design_row_is_computed_once_then_reused_and_recomputed_when_the_code_ch
 def test_design_row_keys_on_the_data_and_records_a_budget_too_small_for_the_method(tmp_path, angles):
     cache = ResultStore(str(tmp_path / "c.jsonl"))
     a, b = cell_of(linear_episodes(40, seed=0)), cell_of(linear_episodes(40, seed=1))
-    ra = design_rows.design_row(cache, a, "fullstate", 1.0, 1000, 0, 0.01, ["true"], "true", 3)
-    rb = design_rows.design_row(cache, b, "fullstate", 1.0, 1000, 0, 0.01, ["true"], "true", 3)
+    ra = design_rows.design_row(cache, a, design_rows.DesignSpec("fullstate", 1.0, 1000, 0, 0.01, ("true",), "true", 3))
+    rb = design_rows.design_row(cache, b, design_rows.DesignSpec("fullstate", 1.0, 1000, 0, 0.01, ("true",), "true", 3))
     assert ra["key"] != rb["key"] and len(angles) == 2
-    small = design_rows.design_row(cache, a, "n4sid", 1.0, 30, 0, 0.01, ["true"], "true", 3)
+    small = design_rows.design_row(cache, a, design_rows.DesignSpec("n4sid", 1.0, 30, 0, 0.01, ("true",), "true", 3))
     assert small["gamma"] is None and small["angles"] == {} and "error" in small
     assert len(angles) == 2
 
@@ -151,8 +151,8 @@ def test_design_row_keys_on_the_data_and_records_a_budget_too_small_for_the_meth
 def test_design_row_with_whole_trajectories_takes_a_seeded_subset(tmp_path, angles):
     trajs = linear_episodes(30)
     cache = ResultStore(str(tmp_path / "c.jsonl"))
-    r = design_rows.design_row(cache, cell_of(trajs), "fullstate", 1.0, None, 0, 0.01, ["true"], "true", 3,
-                               trajectories=10)
+    r = design_rows.design_row(cache, cell_of(trajs), design_rows.DesignSpec("fullstate", 1.0, None, 0, 0.01, ("true",),
+                                                                             "true", 3, trajectories=10))
     idx = np.random.default_rng(0).permutation(len(trajs))[:10]
     assert r["samples"] == total_samples([trajs[i] for i in idx]) < total_samples(trajs)
     assert "|None|10|0|" in r["key"]
@@ -181,8 +181,8 @@ def test_without_the_force_clamp_the_image_weights_design_holds_a_larger_angle()
     """The exact plant at l0 = 1 with the image weights (eps 1, nu 10): its first forces on a
     few degrees exceed 10 N, so the clamp, not the controller, bounds its angle (about 3 deg
     clamped, 11 not; README, Tab. 2)."""
-    from cartpole_control.basis_study import plant_in_basis
-    from cartpole_control.design import design, max_angle
+    from cartpole_control.studies.basis_study import plant_in_basis
+    from cartpole_control.synthesis.design import design, max_angle
 
     d, rec = design(plant_in_basis(1.0, "physical"), 1.0, 1.0, noise_weight=10.0)
     assert rec["stable_with_true"]
@@ -279,9 +279,9 @@ def test_chosen_weights_per_plant_with_the_papers_where_unchosen(tmp_path):
 def test_the_papers_weights_file_holds_appendix_e_for_both_plants_and_tab2_names_its_source():
     """--weights cartpole_control/controllers/paper_weights.json: Appendix E's epsilon and
     Appendix C's nu = 1 on either plant, whatever epsilon.json chose; tab2.md says which file."""
-    from cartpole_control.control_report import weights_source
-    from cartpole_control.hinf_synthesis import PAPER_EPSILON
-    from cartpole_control.weight_selection import WEIGHTS_FILE
+    from cartpole_control.studies.control_report import weights_source
+    from cartpole_control.synthesis.hinf_synthesis import PAPER_EPSILON
+    from cartpole_control.synthesis.weight_selection import WEIGHTS_FILE
 
     paper = os.path.join(os.path.dirname(WEIGHTS_FILE), "paper_weights.json")
     for plant in ("point_mass", "uniform_rod"):

@@ -6,17 +6,16 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
-from cartpole_sim import domains
-from cartpole_sim.foreign_nodes import DISCOVERY_SETTLE_S, GUARDED, ForeignNodeCheck, foreign_nodes, parse_expected
-from cartpole_sim.run_identity import ClockGate, RunIdentity, clock_stamp, header_of, new_run_id, run_of
+from cartpole_sim.runtime import domains
+from cartpole_sim.runtime.foreign_nodes import DISCOVERY_SETTLE_S, GUARDED, ForeignNodeCheck, foreign_nodes, parse_expected
+from cartpole_sim.runtime.run_identity import ClockGate, RunIdentity, clock_stamp, header_of, new_run_id, run_of
 
 HOLD = """
 import sys, time
-from cartpole_sim import domains
+from cartpole_sim.runtime import domains
 lease = domains.acquire(int(sys.argv[1]), run_id="run_other", directory=sys.argv[2])
 print("held", flush=True)
 time.sleep(60)

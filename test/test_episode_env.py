@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from cartpole_control.lqr import LqrController
-from cartpole_sim.env import OBSERVATIONS, CartpoleEnv
-from cartpole_sim.episode import MAX_STEPS, THETA_LIMIT, X_LIMIT, EpisodeRules
-from cartpole_sim.simulation import CLAMPED, OK, REJECTED, check_force
+from cartpole_control.synthesis.lqr import LqrController
+from cartpole_sim.plant.env import OBSERVATIONS, CartpoleEnv
+from cartpole_sim.plant.episode import MAX_STEPS, THETA_LIMIT, X_LIMIT, EpisodeRules
+from cartpole_sim.plant.simulation import CLAMPED, OK, REJECTED, check_force
 
 
 def test_initial_states_are_uniform_in_the_paper_box():

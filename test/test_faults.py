@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from cartpole_sim.graph import GraphSpec, graph_env, run_graph
+from cartpole_sim.runtime.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EPISODES = 30  # long enough (about 5 s of lockstep at 3,000 steps/s) for a helper's 1 s burst to land inside the run

@@ -2,10 +2,10 @@
 import pybullet as p
 import pytest
 
-from cartpole_sim import physics
-from cartpole_sim.fidelity import fidelity_report
-from cartpole_sim.model import POLE_MODELS, CartpoleParams
-from cartpole_sim.physics import CartpoleWorld
+from cartpole_sim.plant import physics
+from cartpole_sim.plant.fidelity import fidelity_report
+from cartpole_sim.plant.model import POLE_MODELS, CartpoleParams
+from cartpole_sim.plant.physics import CartpoleWorld
 
 # The issue asks for 1% on the rate. The sim reaches 0.006%, and Bullet's default link
 # damping (0.04) shifts the rate by 0.6%: a 0.1% bound on the rate is what catches it.

@@ -8,8 +8,10 @@ import time
 
 import pytest
 
-from cartpole_sim import graph
-from cartpole_sim.graph import GraphSpec, graph_env, run_graph
+from stderr_lines import StderrLines
+
+from cartpole_sim.runtime import graph
+from cartpole_sim.runtime.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUN_GRAPH = os.path.join(ROOT, "scripts", "run_graph.py")
@@ -96,11 +98,11 @@ def start_node(module, params, domain_id):
 
 
 @pytest.mark.parametrize("module,params,needle", [
-    ("cartpole_sim.sim_node", {"fixation": 1.5}, "fixation"),
-    ("cartpole_sim.sim_node", {"fixation": 0.0}, "fixation"),
-    ("cartpole_sim.sim_node", {"mode": "fast"}, "mode"),
-    ("cartpole_sim.sim_node", {"images": "thermal"}, "images"),
-    ("cartpole_sim.sim_node", {"fixation": "high"}, "fixation"),
+    ("cartpole_sim.nodes.sim_node", {"fixation": 1.5}, "fixation"),
+    ("cartpole_sim.nodes.sim_node", {"fixation": 0.0}, "fixation"),
+    ("cartpole_sim.nodes.sim_node", {"mode": "fast"}, "mode"),
+    ("cartpole_sim.nodes.sim_node", {"images": "thermal"}, "images"),
+    ("cartpole_sim.nodes.sim_node", {"fixation": "high"}, "fixation"),
     ("cartpole_perception.perception_node", {"sensor": "lidar"}, "sensor"),
     ("cartpole_perception.perception_node", {"sensor": "depth", "fixation": 0.55}, "depth_l0_0.55.pt"),
     ("cartpole_perception.perception_node", {"fixation": -1.0}, "fixation"),
@@ -158,9 +160,9 @@ def _default_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def start_long_run(domain_id):
+def start_long_run(domain_id, quiet=True):
     p = subprocess.Popen([sys.executable, RUN_GRAPH, "--controller", "lqr", "--episodes", "1000",
-                          "--domain-id", str(domain_id), "--quiet"],
+                          "--domain-id", str(domain_id)] + (["--quiet"] if quiet else []),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=_default_sigint)
     deadline = time.monotonic() + 30
@@ -192,14 +194,16 @@ def test_run_graph_stops_everything_when_a_node_dies(spare_domain_id):
 def test_run_graph_interrupted_stops_everything_and_keeps_its_result(spare_domain_id, sig, code):
     """Ctrl-C or SIGTERM: every node stops, and the last stdout line still gives the episodes
     finished before the signal, marked interrupted."""
-    p, kids = start_long_run(spare_domain_id)
-    time.sleep(6)
-    p.send_signal(sig)
+    p, kids = start_long_run(spare_domain_id, quiet=False)
+    lines = StderrLines(p)
     try:
-        out, err = p.communicate(timeout=60)  # nodes get 20 s of grace after SIGTERM
-    except subprocess.TimeoutExpired:
+        lines.wait_for(" steps (max_steps)", timeout_s=120)  # the sim logs its first episode's end
+        p.send_signal(sig)
+        p.wait(timeout=60)  # nodes get 20 s of grace after SIGTERM
+    except (AssertionError, subprocess.TimeoutExpired):
         p.kill()  # never leave a graph running into the next tests
         raise
+    out, err = p.stdout.read(), lines.text()
     assert p.returncode == code and "interrupted" in err, err[-2000:]
     result = json.loads(out.strip().splitlines()[-1])
     assert result["interrupted"] is True and result["episodes"] >= 1 and result["mean_reward"] == 500.0
@@ -236,7 +240,7 @@ def test_shipped_controller_node_balances_in_the_graph(controller, sensor, fixat
     its node as a real process in the lockstep graph (depth: the sim renders, the perception
     node runs the shipped CNN), from the paper's initial states (U[-0.05, 0.05]^4; seed 7,
     which neither design nor training used)."""
-    from cartpole_sim.graph import GraphSpec, run_graph
+    from cartpole_sim.runtime.graph import GraphSpec, run_graph
 
     res = run_graph(GraphSpec(controller=controller, sensor=sensor, fixation=fixation, episodes=10, seed=7,
                               domain_id=domain_id), timeout_s=240 if sensor == "true" else 400)
@@ -246,10 +250,10 @@ def test_shipped_controller_node_balances_in_the_graph(controller, sensor, fixat
 
 
 @pytest.mark.parametrize("node, missing, made_by", [
-    ("cartpole_control.hinf_node", "hinf_n4sid_true_l0_0.55.json", "scripts/synthesize.py"),
-    ("cartpole_control.sac_node", "sac_true_l0_0.55.zip", "scripts/train_sac.py")])
+    ("cartpole_control.nodes.hinf_node", "hinf_n4sid_true_l0_0.55.json", "scripts/synthesize.py"),
+    ("cartpole_control.nodes.sac_node", "sac_true_l0_0.55.zip", "scripts/train_sac.py")])
 def test_controller_node_without_its_file_fails_at_start_with_the_command(node, missing, made_by, domain_id):
-    from cartpole_sim.graph import graph_env
+    from cartpole_sim.runtime.graph import graph_env
 
     p = subprocess.run([sys.executable, "-m", node, "--ros-args", "-p", "fixation:=0.55"],
                        env=graph_env(domain_id), cwd=ROOT, capture_output=True, text=True, timeout=60)
@@ -261,7 +265,7 @@ def test_a_sigkilled_launcher_leaves_scratch_files_the_next_run_removes_and_free
     """run_graph keeps its scratch files in graph.WORK_ROOT/<pid>_*; SIGKILL of the launcher
     leaves them (its nodes still stop: PR_SET_PDEATHSIG), and the next run removes them. Its
     domain id is free again once its nodes are gone (the kernel drops the lock)."""
-    from cartpole_sim import domains
+    from cartpole_sim.runtime import domains
 
     domain_id = spare_domain_id
     p, kids = start_long_run(domain_id)

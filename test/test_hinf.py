@@ -6,11 +6,11 @@ import control
 import numpy as np
 import pytest
 
-from cartpole_control import hinf_synthesis as hs
-from cartpole_control.hinf import HinfController, controller_path, save_controller
-from cartpole_control.limits import discrete_plant, poles_and_zeros, theorem1_bound
+from cartpole_control.synthesis import hinf_synthesis as hs
+from cartpole_control.synthesis.hinf import HinfController, controller_path, save_controller
+from cartpole_control.synthesis.limits import discrete_plant, poles_and_zeros, theorem1_bound
 from cartpole_control.sysid.linear_model import LinearModel
-from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
+from cartpole_sim.plant.model import CartpoleParams, output_matrix, zoh_discretization
 
 
 def true_model(l0: float) -> LinearModel:

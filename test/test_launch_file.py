@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from cartpole_sim.graph import GraphSpec
+from cartpole_sim.runtime.graph import GraphSpec
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LAUNCH = os.path.join(ROOT, "launch", "cartpole.launch.py")

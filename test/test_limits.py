@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.signal import ss2tf
 
-from cartpole_control.limits import poles_and_zeros, theorem1_bound
-from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
+from cartpole_control.synthesis.limits import poles_and_zeros, theorem1_bound
+from cartpole_sim.plant.model import CartpoleParams, output_matrix, zoh_discretization
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 P = CartpoleParams()

@@ -17,11 +17,13 @@ from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image, JointState
 
-from cartpole_sim import live_view as lv
-from cartpole_sim import protocol as proto
+from cartpole_sim.live import cdr, layout
+from cartpole_sim.runtime import ports
+from cartpole_sim.live import view as lv
+from cartpole_sim.runtime import protocol as proto
 from cartpole_sim.bags import msgdefs
 from cartpole_sim.bags.reader import BagReader
-from cartpole_sim.graph import GraphSpec, node_commands, run_graph
+from cartpole_sim.runtime.graph import GraphSpec, node_commands, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUN_GRAPH = os.path.join(ROOT, "scripts", "run_graph.py")
@@ -91,7 +93,7 @@ def test_point_stamped_encoding_is_what_rclpy_serializes(frame_id):
     proto.to_stamp(m.header.stamp, 12_345_678_901)
     m.header.frame_id = frame_id
     m.point.x, m.point.y, m.point.z = 0.123, -4.5, 1e-9
-    ours = lv.encode_point_stamped(12_345_678_901, frame_id, 0.123, -4.5, 1e-9)
+    ours = cdr.encode_point_stamped(12_345_678_901, frame_id, 0.123, -4.5, 1e-9)
     theirs = serialize_message(m)
     assert len(ours) == len(theirs)  # the same layout; rclpy leaves its padding bytes unset
     assert deserialize_message(ours, PointStamped) == m
@@ -109,16 +111,16 @@ def test_the_per_frame_parsers_read_what_rclpy_serialized(frame_id, names):
     m.name = names
     m.position = [0.1 * (i + 1) for i in range(len(names))]
     m.velocity, m.effort = [1.0] * len(names), [2.0] * len(names)
-    assert lv.parse_joint_positions(serialize_message(m)) == (7_000_000_123, frame_id,
+    assert cdr.parse_joint_positions(serialize_message(m)) == (7_000_000_123, frame_id,
                                                               dict(zip(names, m.position)))
     p = PointStamped()
     proto.to_stamp(p.header.stamp, 7_000_000_123)
     p.header.frame_id = frame_id
     p.point.x = -0.0421
-    assert lv.parse_point_stamped(serialize_message(p)) == (7_000_000_123, frame_id, -0.0421)
+    assert cdr.parse_point_stamped(serialize_message(p)) == (7_000_000_123, frame_id, -0.0421)
     for bad in (b"", b"\x00\x01\x00\x00", serialize_message(m)[:13]):
         with pytest.raises((ValueError, struct.error)):
-            lv.parse_joint_positions(bad)
+            cdr.parse_joint_positions(bad)
 
 
 def test_every_topic_is_served_raw_with_its_ros2msg_schema_and_cdr():
@@ -253,8 +255,8 @@ def test_lost_frames_are_counted_from_gaps_in_the_frame_stamps():
     view.on_message(proto.FORCE_TOPIC, serialize_message(w))
     assert view.stats()["missed"][proto.FORCE_TOPIC] == 5
     data = serialize_message(w)
-    assert lv.cdr_header_stamp(data) == 100 * lv.FRAME_NS
-    assert lv.cdr_header_stamp(b"\x00\x01") is None and lv.cdr_header_stamp(b"\x00\x00" + data[2:]) is None
+    assert cdr.cdr_header_stamp(data) == 100 * lv.FRAME_NS
+    assert cdr.cdr_header_stamp(b"\x00\x01") is None and cdr.cdr_header_stamp(b"\x00\x00" + data[2:]) is None
 
 
 def test_the_view_reads_only_the_topics_some_client_needs():
@@ -275,10 +277,10 @@ def test_the_view_reads_only_the_topics_some_client_needs():
 
 # ---- the layout ----------------------------------------------------------------------------
 def test_the_shipped_layout_is_the_built_one_and_names_what_is_served():
-    with open(lv.LAYOUT_PATH) as f:
+    with open(layout.LAYOUT_PATH) as f:
         text = f.read()
-    assert text == lv.build_layout(), "regenerate: python -m cartpole_sim.live_view --write-layout"
-    layout = json.loads(text)
+    assert text == layout.build_layout(), "regenerate: python -m cartpole_sim.live.layout --write-layout"
+    shipped = json.loads(text)
     panels = []
 
     def walk(node):
@@ -286,12 +288,12 @@ def test_the_shipped_layout_is_the_built_one_and_names_what_is_served():
             panels.append(node)
         for item in node.get("items", []):
             walk(item["content"])
-    walk(layout["content"])
+    walk(shipped["content"])
     titles = {p["panelType"]: p.get("title") for p in panels}
     assert sorted(p["panelType"] for p in panels) == sorted(
         ["Image", "Log", "Plot", "Plot", "RawMessages", "VariableSlider"]), titles
     served = set(proto.TOPIC_TYPES) | {proto.LIVE_Z_TRUE_CHANNEL, proto.LIVE_Z_ERROR_CHANNEL,
-                                       proto.LIVE_EVENTS_CHANNEL, lv.SCRIPT_Z_TRUE, lv.SCRIPT_Z_ERROR}
+                                       proto.LIVE_EVENTS_CHANNEL, layout.SCRIPT_Z_TRUE, layout.SCRIPT_Z_ERROR}
     paths = [s["value"] for p in panels if p["panelType"] == "Plot" for s in p["config"]["paths"]]
     assert f"{proto.FIXATION_TOPIC}.point.x" in paths and f"{proto.LIVE_Z_TRUE_CHANNEL}.point.x" in paths
     assert f"{proto.FORCE_TOPIC}.wrench.force.x" in paths
@@ -300,17 +302,17 @@ def test_the_shipped_layout_is_the_built_one_and_names_what_is_served():
     image = next(p for p in panels if p["panelType"] == "Image")
     assert image["config"]["imageMode"]["imageTopic"] == proto.DEPTH_TOPIC
     assert "calibrationTopic" not in image["config"]["imageMode"]  # camera info: not read per frame
-    scripts = layout["userScripts"]
-    for script, out in ((scripts["z_true"], lv.SCRIPT_Z_TRUE), (scripts["z_error"], lv.SCRIPT_Z_ERROR)):
+    scripts = shipped["userScripts"]
+    for script, out in ((scripts["z_true"], layout.SCRIPT_Z_TRUE), (scripts["z_error"], layout.SCRIPT_Z_ERROR)):
         assert f'export const output = "{out}";' in script["sourceCode"]
         assert proto.JOINT_STATES_TOPIC in script["sourceCode"]
-    assert layout["variables"] == {"l0": 1.0}
+    assert shipped["variables"] == {"l0": 1.0}
 
 
 def test_setup_ships_the_layout_and_the_live_view_executable():
     with open(os.path.join(ROOT, "setup.py")) as f:
         setup = f.read()
-    assert '"foxglove_layout.json"' in setup and "live_view = cartpole_sim.live_view_node:main" in setup
+    assert '"foxglove_layout.json"' in setup and "live_view = cartpole_sim.live.view_node:main" in setup
     with open(os.path.join(ROOT, "requirements.txt")) as f:
         reqs = f.read().split()
     assert "foxglove-sdk==0.30.3" in reqs and any(r.startswith("websockets==") for r in reqs)
@@ -344,20 +346,20 @@ def busy_port():
 
 
 def test_a_port_in_use_fails_at_start_with_a_clear_message(busy_port, spare_domain_id, tmp_path):
-    with pytest.raises(lv.PortInUse, match=f"port {busy_port} is in use"):
-        lv.check_port_free(busy_port)
-    lv.check_port_free(0)
+    with pytest.raises(ports.PortInUse, match=f"port {busy_port} is in use"):
+        ports.check_port_free(busy_port)
+    ports.check_port_free(0)
     t0 = time.monotonic()
     p = subprocess.run([sys.executable, RUN_GRAPH, "--live", "--live-port", str(busy_port), "--episodes", "1",
                         "--domain-id", str(spare_domain_id)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and f"port {busy_port} is in use" in p.stderr and "--live-port" in p.stderr
     assert time.monotonic() - t0 < 20 and not p.stdout  # no node was started
     env = {**os.environ, "ROS_DOMAIN_ID": str(spare_domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    p = subprocess.run([sys.executable, "-m", "cartpole_sim.live_view_node", "--ros-args", "-p",
+    p = subprocess.run([sys.executable, "-m", "cartpole_sim.live.view_node", "--ros-args", "-p",
                         f"port:={busy_port}"], capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
     assert p.returncode == 2 and f"port {busy_port} is in use" in p.stderr
     # and run_graph() (the sweeps' way in) raises before starting anything
-    from cartpole_sim.graph import GraphError
+    from cartpole_sim.runtime.graph import GraphError
     with pytest.raises(GraphError, match="in use"):
         run_graph(GraphSpec(live=True, live_port=busy_port, domain_id=spare_domain_id), timeout_s=30)
 

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from cartpole_sim.model import (CartpoleParams, check_fixation, continuous_linearization,
+from cartpole_sim.plant.model import (CartpoleParams, check_fixation, continuous_linearization,
                                 euler_discretization, output_matrix, unstable_rate_1_s,
                                 zoh_discretization)
 

@@ -22,7 +22,7 @@ def test_setup_installs_ament_marker_package_xml_and_node_executables(tmp_path):
     assert (prefix / "share/visual_cartpole/package.xml").is_file()
     for node in NODES:  # where `ros2 run visual_cartpole <node>` looks
         assert os.access(prefix / "lib/visual_cartpole" / node, os.X_OK), node
-    assert list(prefix.glob("lib/python*/site-packages/cartpole_sim/fastdds.xml"))
+    assert list(prefix.glob("lib/python*/site-packages/cartpole_sim/runtime/fastdds.xml"))
 
 
 def test_package_xml_is_format_3_ament_python_with_the_ros_deps():
@@ -61,12 +61,12 @@ def test_a_non_editable_install_runs_a_graph_and_a_report_outside_the_source_tre
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
                     "--target", str(target), ROOT], check=True, capture_output=True, timeout=600)
     code = f"""
-import json, cartpole_sim, cartpole_control.hinf as hinf
-from cartpole_sim.experiments.sweep import grid
+import json, cartpole_sim, cartpole_control.synthesis.hinf as hinf
+from cartpole_sim.experiments.sweep import SweepOptions, grid
 from cartpole_sim.experiments.sweep_report import run_and_report
 assert cartpole_sim.__file__.startswith({str(target)!r}), cartpole_sim.__file__
 assert hinf.CONTROLLER_DIR.startswith({str(target)!r}), hinf.CONTROLLER_DIR
-rep = run_and_report(grid([1.0], ["true"], ["hinf"], [0], 2), "out", "bags", "installed", workers=1)
+rep = run_and_report(grid([1.0], ["true"], ["hinf"], [0], 2), "out", "bags", "installed", SweepOptions(workers=1))
 print(json.dumps(rep["cells"]))
 """
     env = {**os.environ, "PYTHONPATH": str(target)}  # the cell takes a free domain

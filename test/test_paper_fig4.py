@@ -3,8 +3,8 @@ and one real point on generated data."""
 import pytest
 
 from cartpole_sim.experiments import paper_fig4 as f4
-from cartpole_control.cell_data import CellData
-from cartpole_control.result_cache import ResultCache
+from cartpole_control.sysid.cell_data import CellData
+from cartpole_control.studies.result_cache import ResultCache
 from test_sysid import linear_episodes
 
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from cartpole_sim.experiments import paper_protocol as pp
-from cartpole_control.cell_data import CellData
-from cartpole_control.hinf import HinfController
-from cartpole_control.result_cache import ResultCache
+from cartpole_control.sysid.cell_data import CellData
+from cartpole_control.synthesis.hinf import HinfController
+from cartpole_control.studies.result_cache import ResultCache
 from cartpole_sim.experiments.sweep import Cell, cell_inputs
 from test_sysid import linear_episodes
 

@@ -11,10 +11,11 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
+
+from stderr_lines import StderrLines
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUN_GRAPH = os.path.join(ROOT, "scripts", "run_graph.py")
@@ -64,31 +65,6 @@ def wait_for_announce(p, timeout_s=60):
         if "ROS domain" in line:
             return line
     raise AssertionError("run_graph never announced its domain")
-
-
-class StderrLines:
-    """A process's stderr read on a thread, so that a chatty process never blocks on a full
-    pipe; ``wait_for`` returns once a line containing a text has been read."""
-
-    def __init__(self, p):
-        self.lines, self.cond = [], threading.Condition()
-        self.thread = threading.Thread(target=self._read, args=(p.stderr,), daemon=True)
-        self.thread.start()
-
-    def _read(self, stream):
-        for line in stream:
-            with self.cond:
-                self.lines.append(line)
-                self.cond.notify_all()
-
-    def wait_for(self, text, timeout_s):
-        with self.cond:
-            ok = self.cond.wait_for(lambda: any(text in line for line in self.lines), timeout_s)
-        assert ok, f"no line with {text!r} in {timeout_s} s: {''.join(self.lines)[-2000:]}"
-
-    def text(self):
-        self.thread.join(timeout=30)
-        return "".join(self.lines)
 
 
 def test_two_run_graphs_at_once_take_two_domains_and_get_what_each_gets_alone(alone):

@@ -9,8 +9,8 @@ from cartpole_perception.cnn import SPECS, FixationCNN, preprocess
 from cartpole_perception.dataset import decode_depth, encode_depth, generate, load
 from cartpole_perception.estimator import FixationEstimator, load_model
 from cartpole_perception.train import TrainConfig, checkpoint_path, lr_factor, train
-from cartpole_sim.camera import Camera, CameraConfig
-from cartpole_sim.physics import CartpoleWorld
+from cartpole_sim.plant.camera import Camera, CameraConfig
+from cartpole_sim.plant.physics import CartpoleWorld
 
 
 def _images(modality, n=4):

@@ -10,7 +10,7 @@ import pytest
 
 from cartpole_perception.estimator import model_path
 from cartpole_sim.bags.reader import BagReader
-from cartpole_sim.graph import GraphSpec, graph_env, run_graph
+from cartpole_sim.runtime.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from cartpole_control.rollout import env_episodes
-from cartpole_control.sac import DEFAULT_OBSERVATION, SacController, policy_path, shipped_observation
-from cartpole_control.z_history import ForceHistory, ZHistory
-from cartpole_control.z_history_env import ZHistoryEnv
+from cartpole_control.sac.z_history_env import env_episodes
+from cartpole_control.sac.policy import DEFAULT_OBSERVATION, SacController, policy_path, shipped_observation
+from cartpole_control.sac.z_history import ForceHistory, ZHistory
+from cartpole_control.sac.z_history_env import ZHistoryEnv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -48,7 +48,7 @@ def test_force_history_starts_at_zero_and_shifts_newest_last():
 def test_env_with_forces_observes_the_actions_that_led_to_the_frame():
     """forces=K: {"z": history, "u": the last K actions (force / limit)}, zeros after a reset;
     the training env adds the state for the critics and keeps both entries."""
-    from cartpole_control.z_history_env import WithState, newest_z
+    from cartpole_control.sac.z_history_env import WithState, newest_z
 
     env = ZHistoryEnv("true", 0.9, forces=4)
     check_env(env, skip_render_check=True)
@@ -70,8 +70,8 @@ def test_controller_keeps_the_forces_it_sent_and_refuses_another_observation(tmp
     """A z+u policy: act() appends each returned force / limit to the history the actor reads,
     reset() clears it; load(observation=...) refuses a policy that reads something else,
     naming both and the training flag."""
-    from cartpole_control.sac_networks import make_sac
-    from cartpole_control.z_history_env import WithState
+    from cartpole_control.sac.networks import make_sac
+    from cartpole_control.sac.z_history_env import WithState
 
     env = ZHistoryEnv("true", 1.0, forces=3)
     make_sac(WithState(env), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "u3.zip")
@@ -98,14 +98,14 @@ def test_sac_node_refuses_a_policy_of_another_observation_at_start(tmp_path, dom
     import subprocess
     import sys
 
-    from cartpole_control.sac_networks import make_sac
-    from cartpole_control.z_history_env import WithState
-    from cartpole_sim.graph import graph_env
+    from cartpole_control.sac.networks import make_sac
+    from cartpole_control.sac.z_history_env import WithState
+    from cartpole_sim.runtime.graph import graph_env
 
     zenv = ZHistoryEnv("true", 1.0)
     make_sac(WithState(zenv), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "z.zip")
     zenv.close()
-    cmd = [sys.executable, "-m", "cartpole_control.sac_node", "--ros-args", "-p", f"policy_path:={tmp_path / 'z.zip'}"]
+    cmd = [sys.executable, "-m", "cartpole_control.nodes.sac_node", "--ros-args", "-p", f"policy_path:={tmp_path / 'z.zip'}"]
     p = subprocess.run(cmd, env=graph_env(domain_id), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert f"trained on the observation 'z', not '{DEFAULT_OBSERVATION}'" in p.stderr, p.stderr
@@ -150,9 +150,9 @@ def test_a_tiny_budget_of_sac_on_the_z_history_beats_random_forces():
     same 10 initial states. About a minute on 2 cores."""
     import torch
 
-    from cartpole_control.sac_networks import make_sac
-    from cartpole_control.z_features import feature_scales
-    from cartpole_control.z_history_env import WithState, random_force_histories
+    from cartpole_control.sac.networks import make_sac
+    from cartpole_control.sac.z_features import feature_scales
+    from cartpole_control.sac.z_history_env import WithState, random_force_histories
 
     torch.set_num_threads(1)
     z_env = ZHistoryEnv("true", 1.0)
@@ -176,15 +176,15 @@ def test_controller_rejects_missing_and_incompatible_policies(tmp_path):
         SacController.load(str(bad))
     from stable_baselines3 import SAC
 
-    from cartpole_control.sac_networks import make_sac
-    from cartpole_control.z_history_env import WithState
+    from cartpole_control.sac.networks import make_sac
+    from cartpole_control.sac.z_history_env import WithState
 
     env = ZHistoryEnv("true", 1.0, history=10)
     make_sac(WithState(env), "true", [1.0] * 4, seed=0, buffer_size=10).save(tmp_path / "h10.zip")
     with pytest.raises(ValueError, match=r"\(200,\) z history"):
         SacController.load(str(tmp_path / "h10.zip"))
     env.close()
-    from cartpole_sim.env import CartpoleEnv
+    from cartpole_sim.plant.env import CartpoleEnv
 
     state_env = CartpoleEnv("state", 1.0)  # a policy on the full state: (4,), not a z history
     SAC("MlpPolicy", state_env, buffer_size=10, learning_starts=10, device="cpu").save(tmp_path / "state.zip")
@@ -218,9 +218,9 @@ def test_sac_report_tables_every_shipped_cell_with_the_paper(tmp_path):
 def test_a_policy_with_a_smoothing_window_reloads_with_its_basis(tmp_path):
     """The window is saved in the policy's zip (features_extractor_kwargs): the controller node
     loads the actor with the basis it was trained on; a policy without one keeps stride 1."""
-    from cartpole_control.sac_networks import make_sac
-    from cartpole_control.z_features import difference_basis
-    from cartpole_control.z_history_env import WithState
+    from cartpole_control.sac.networks import make_sac
+    from cartpole_control.sac.z_features import difference_basis
+    from cartpole_control.sac.z_history_env import WithState
 
     env = ZHistoryEnv("true", 1.0, forces=10)
     scales = [0.1, 0.01, 0.001, 0.0001]
@@ -254,7 +254,7 @@ def test_validate_sac_scores_each_policy_on_the_validation_stream_and_refuses_a_
 
 
 def test_the_paper_recipe_policy_loads_as_the_node_loads_it_and_reads_z_alone():
-    from cartpole_control.sac import SacController, policy_path, recipe_observation
+    from cartpole_control.sac.policy import SacController, policy_path, recipe_observation
 
     assert recipe_observation("rgb", "paper") == "z" and recipe_observation("rgb") == "z+u50"
     path = policy_path("true", 1.0, "uniform_rod", "paper")

@@ -1,9 +1,9 @@
-"""SAC by the paper's protocol (cartpole_control/sac_protocol.py): the rungs, what it reads."""
+"""SAC by the paper's protocol (cartpole_control/sac/protocol.py): the rungs, what it reads."""
 import json
 import os
 
-from cartpole_control import sac_protocol as sp
-from cartpole_control.sac_training import policy_stem
+from cartpole_control.sac import protocol as sp
+from cartpole_control.sac.training import policy_stem
 from cartpole_sim.cells import SAC_RECIPES, sac_file
 
 

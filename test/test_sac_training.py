@@ -1,5 +1,5 @@
-"""SAC training as package parts (cartpole_control/sac_training.py, sac_episode_log.py,
-sac_report.py, sac_state_baseline.py): names, the episode log, early stopping, the shared
+"""SAC training as package parts (cartpole_control/sac/training.py, sac/episode_log.py,
+sac_report.py, sac/state_baseline.py): names, the episode log, early stopping, the shared
 validation, resume, transfer and metadata. No ROS; tiny budgets (a few hundred env steps)."""
 import csv
 import json
@@ -10,15 +10,15 @@ import types
 import numpy as np
 import pytest
 
-from cartpole_control import sac_episode_log as episode_log
-from cartpole_control.rollout import evaluate
-from cartpole_control.sac import DEFAULT_FORCES, POLICY_DIR, SHIPPED_FORCES, SacController
-from cartpole_control.sac_training import (EVAL_EPISODES, EVAL_SEED_OFFSET, STOP_AT, Progress, TrainingConfig,
+from cartpole_control.sac import episode_log
+from cartpole_control.evaluation.rollout import evaluate
+from cartpole_control.sac.policy import DEFAULT_FORCES, POLICY_DIR, SHIPPED_FORCES, SacController
+from cartpole_control.sac.training import (EVAL_EPISODES, EVAL_SEED_OFFSET, STOP_AT, Progress, TrainingConfig,
                                            TrainingError, Validation, plot_curve, policy_stem, run_dir,
                                            should_validate, train_cell, transfer_cell)
-from cartpole_control.z_features import ORDER
-from cartpole_control.z_history_env import ZHistoryEnv
-from cartpole_control.zero import ZeroController
+from cartpole_control.sac.z_features import ORDER
+from cartpole_control.sac.z_history_env import ZHistoryEnv
+from cartpole_control.synthesis.zero import ZeroController
 from cartpole_sim.cells import sac_file
 
 TINY = dict(steps=200, learning_starts=100, scale_steps=20, checkpoint_every=100, batch_size=16)
@@ -256,7 +256,7 @@ def test_the_shipped_files_and_metadata(tiny_run):
 def test_a_checkpoint_of_other_networks_is_refused_with_fresh(tmp_path):
     from stable_baselines3 import SAC
 
-    from cartpole_sim.env import CartpoleEnv
+    from cartpole_sim.plant.env import CartpoleEnv
 
     config = TrainingConfig(**TINY, out_dir=str(tmp_path / "p"), data_dir=str(tmp_path / "d"))
     os.makedirs(run_dir("true", 1.0, config))
@@ -326,7 +326,7 @@ def write_policy_meta(directory, name, sensor, fixation, command, env_steps=10_0
 
 
 def test_sac_report_tables_the_policies_and_the_distinct_runs(tmp_path):
-    from cartpole_control.sac_report import MissingPolicies, write_report
+    from cartpole_control.studies.sac_report import MissingPolicies, write_report
 
     with pytest.raises(MissingPolicies, match="train with scripts/train_sac.py"):
         write_report(str(tmp_path / "out"), str(tmp_path / "none"), str(tmp_path / "none"))
@@ -348,7 +348,7 @@ def test_sac_report_tables_the_policies_and_the_distinct_runs(tmp_path):
 
 
 def test_state_baseline_curve_and_budget():
-    from cartpole_control.sac_state_baseline import check_budget, training_curve
+    from cartpole_control.sac.state_baseline import check_budget, training_curve
 
     curve = training_curve(np.array([100, 4000, 12_000]), np.array([10.0, 20.0, 40.0]), 15_000)
     assert curve == {"0": 15.0, "10000": 40.0}  # no episode ended in (5000, 10000]

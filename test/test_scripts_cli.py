@@ -31,27 +31,27 @@ HEAVY = ("torch", "control", "pybullet", "rclpy", "stable_baselines3", "matplotl
 COPIES = [
     ("arxhk_candidates", "SENSORS", "cartpole_sim.cells", "SENSORS"),
     ("arxhk_study", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("basis_study", "BASES", "cartpole_control.basis_study", "BASES"),
+    ("basis_study", "BASES", "cartpole_control.studies.basis_study", "BASES"),
     ("bench", "SENSORS", "cartpole_sim.cells", "SENSORS"),
     ("bench", "CONTROLLERS", "cartpole_sim.cells", "CONTROLLERS"),
     ("collect_sysid", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("collect_sysid", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
-    ("control_report", "SYSID_ROOT", "cartpole_control.cell_data", "SYSID_ROOT"),
-    ("control_report", "IO_METHODS", "cartpole_control.ident_check", "IO_METHODS"),
-    ("control_report", "NOISE_SIGMAS_M", "cartpole_control.noise_study", "NOISE_SIGMAS_M"),
-    ("control_report", "CACHE_DIR", "cartpole_control.result_cache", "CACHE_DIR"),
-    ("control_report", "BUDGETS", "cartpole_control.sample_complexity", "BUDGETS"),
-    ("control_report", "WEIGHTS_FILE", "cartpole_control.weight_selection", "WEIGHTS_FILE"),
+    ("collect_sysid", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
+    ("control_report", "SYSID_ROOT", "cartpole_control.sysid.cell_data", "SYSID_ROOT"),
+    ("control_report", "IO_METHODS", "cartpole_control.studies.ident_check", "IO_METHODS"),
+    ("control_report", "NOISE_SIGMAS_M", "cartpole_control.studies.noise_study", "NOISE_SIGMAS_M"),
+    ("control_report", "CACHE_DIR", "cartpole_control.studies.result_cache", "CACHE_DIR"),
+    ("control_report", "BUDGETS", "cartpole_control.studies.sample_complexity", "BUDGETS"),
+    ("control_report", "WEIGHTS_FILE", "cartpole_control.synthesis.weight_selection", "WEIGHTS_FILE"),
     ("control_report", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("control_report", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
-    ("identify", "METHODS", "cartpole_control.design", "METHODS"),
+    ("control_report", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
+    ("identify", "METHODS", "cartpole_control.synthesis.design", "METHODS"),
     ("identify", "VARIANTS", "cartpole_control.sysid.arxhk", "VARIANTS"),
-    ("identify", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
-    ("limits", "DISCRETIZATIONS", "cartpole_control.limits", "DISCRETIZATIONS"),
-    ("limits", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
+    ("identify", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
+    ("limits", "DISCRETIZATIONS", "cartpole_control.synthesis.limits", "DISCRETIZATIONS"),
+    ("limits", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
     ("live_bench", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("live_bench", "CONTROLLERS", "cartpole_sim.graph", "CONTROLLERS"),
-    ("live_bench", "CLIENT_TOPICS", "cartpole_sim.live_bench", "CLIENT_TOPICS"),
+    ("live_bench", "CONTROLLERS", "cartpole_sim.runtime.graph", "CONTROLLERS"),
+    ("live_bench", "CLIENT_TOPICS", "cartpole_sim.experiments.live_bench", "CLIENT_TOPICS"),
     ("paper_fig4", "SENSORS", "cartpole_sim.cells", "SENSORS"),
     ("paper_fig4", "BUDGETS", "cartpole_sim.experiments.paper_fig4", "BUDGETS"),
     ("paper_protocol", "SENSORS", "cartpole_sim.cells", "SENSORS"),
@@ -61,33 +61,33 @@ COPIES = [
     ("plants_report", "FIXATIONS", "cartpole_sim.cells", "FIXATIONS"),
     ("plants_report", "SENSORS", "cartpole_sim.cells", "SENSORS"),
     ("run_graph", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("run_graph", "CONTROLLERS", "cartpole_sim.graph", "CONTROLLERS"),
-    ("run_graph", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
-    ("sac_report", "POLICY_DIR", "cartpole_control.sac", "POLICY_DIR"),
-    ("sac_report", "REPORT_DIR", "cartpole_control.sac_report", "REPORT_DIR"),
-    ("sac_report", "ABLATION_DIR", "cartpole_control.sac_report", "ABLATION_DIR"),
-    ("sac_state_baseline", "OUT_DIR", "cartpole_control.sac_state_baseline", "OUT_DIR"),
+    ("run_graph", "CONTROLLERS", "cartpole_sim.runtime.graph", "CONTROLLERS"),
+    ("run_graph", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
+    ("sac_report", "POLICY_DIR", "cartpole_control.sac.policy", "POLICY_DIR"),
+    ("sac_report", "REPORT_DIR", "cartpole_control.studies.sac_report", "REPORT_DIR"),
+    ("sac_report", "ABLATION_DIR", "cartpole_control.studies.sac_report", "ABLATION_DIR"),
+    ("sac_state_baseline", "OUT_DIR", "cartpole_control.sac.state_baseline", "OUT_DIR"),
     ("sweep", "CONTROLLERS", "cartpole_sim.cells", "CONTROLLERS"),
     ("sweep", "FIXATIONS", "cartpole_sim.cells", "FIXATIONS"),
     ("sweep", "SAC_RECIPES", "cartpole_sim.cells", "SAC_RECIPES"),
     ("sweep", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("sweep", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
+    ("sweep", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
     ("sweep", "BACKENDS", "cartpole_sim.experiments.sweep", "BACKENDS"),
-    ("synthesize", "SYSID_ROOT", "cartpole_control.cell_data", "SYSID_ROOT"),
-    ("synthesize", "METHODS", "cartpole_control.design", "METHODS"),
-    ("synthesize", "CONTROLLER_DIR", "cartpole_control.hinf", "CONTROLLER_DIR"),
+    ("synthesize", "SYSID_ROOT", "cartpole_control.sysid.cell_data", "SYSID_ROOT"),
+    ("synthesize", "METHODS", "cartpole_control.synthesis.design", "METHODS"),
+    ("synthesize", "CONTROLLER_DIR", "cartpole_control.synthesis.hinf", "CONTROLLER_DIR"),
     ("synthesize", "VARIANTS", "cartpole_control.sysid.arxhk", "VARIANTS"),
-    ("synthesize", "EPSILON_GRID", "cartpole_control.weight_selection", "EPSILON_GRID"),
-    ("synthesize", "NOISE_WEIGHT_GRID", "cartpole_control.weight_selection", "NOISE_WEIGHT_GRID"),
+    ("synthesize", "EPSILON_GRID", "cartpole_control.synthesis.weight_selection", "EPSILON_GRID"),
+    ("synthesize", "NOISE_WEIGHT_GRID", "cartpole_control.synthesis.weight_selection", "NOISE_WEIGHT_GRID"),
     ("synthesize", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("synthesize", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
+    ("synthesize", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
     ("train_perception", "SPECS", "cartpole_perception.cnn", "SPECS"),
     ("train_perception", "SCHEDULES", "cartpole_perception.train", "SCHEDULES"),
-    ("train_sac", "DEFAULT_FORCES", "cartpole_control.sac", "DEFAULT_FORCES"),
-    ("train_sac", "POLICY_DIR", "cartpole_control.sac", "POLICY_DIR"),
-    ("train_sac", "DATA_DIR", "cartpole_control.sac_training", "DATA_DIR"),
+    ("train_sac", "DEFAULT_FORCES", "cartpole_control.sac.policy", "DEFAULT_FORCES"),
+    ("train_sac", "POLICY_DIR", "cartpole_control.sac.policy", "POLICY_DIR"),
+    ("train_sac", "DATA_DIR", "cartpole_control.sac.training", "DATA_DIR"),
     ("train_sac", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("train_sac", "POLE_MODELS", "cartpole_sim.model", "POLE_MODELS"),
+    ("train_sac", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
 ]
 # copies checked by their own tests below
 SPECIAL = {("control_report", "DEFAULT_OUT"), ("train_perception", "DEFAULTS")}
@@ -119,7 +119,7 @@ def heavy_modules(names: list[str]) -> list[str]:
 def test_heavy_module_matching():
     lines = "\n".join(["import time: self [us] | cumulative | imported package",
                        "import time:       120 |        120 |   controlled",
-                       "import time:       120 |        120 |   cartpole_control.hinf",
+                       "import time:       120 |        120 |   cartpole_control.synthesis.hinf",
                        "import time:       120 |        120 |     torch._C",
                        "import time:       120 |        120 | scipy"])
     assert heavy_modules(imported_modules(lines)) == ["scipy", "torch._C"]
@@ -154,7 +154,7 @@ def test_every_option_has_help(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_sensor_and_plant_choices_are_the_package_ones(name):
     from cartpole_sim.cells import SENSORS
-    from cartpole_sim.model import POLE_MODELS
+    from cartpole_sim.plant.model import POLE_MODELS
 
     for a in load(name).build_parser()._actions:
         if a.dest in ("sensor", "sensors"):
@@ -183,7 +183,7 @@ def test_copied_constant_equals_the_package(name, attr, source, source_attr):
 
 
 def test_control_report_default_out_is_the_package_one():
-    from cartpole_control.control_report import default_out
+    from cartpole_control.studies.control_report import default_out
 
     assert load("control_report").DEFAULT_OUT == default_out()
 

@@ -5,11 +5,11 @@ import json
 
 import pytest
 
-from cartpole_sim.handshake import REJECTION_KINDS, EpisodeHandshake
-from cartpole_sim.loop_stats import COUNTERS, LoopStats, RunInfo, percentiles_ms, write_json
-from cartpole_sim.recorder_flow import RecorderFlow
-from cartpole_sim.stepping import FUTURE, STALE, FrameClock, LockstepWait, RealtimeSchedule, misdirected
-from cartpole_sim.watchdog import (DRAIN_TIMEOUT, LOCKSTEP_TIMEOUT, RECORDER_STALL, REPEAT_START, STARTED,
+from cartpole_sim.runtime.handshake import REJECTION_KINDS, EpisodeHandshake
+from cartpole_sim.runtime.loop_stats import COUNTERS, LoopStats, RunInfo, percentiles_ms, write_json
+from cartpole_sim.runtime.recorder_flow import RecorderFlow
+from cartpole_sim.runtime.stepping import FUTURE, STALE, FrameClock, LockstepWait, RealtimeSchedule, misdirected
+from cartpole_sim.runtime.watchdog import (DRAIN_TIMEOUT, LOCKSTEP_TIMEOUT, RECORDER_STALL, REPEAT_START, STARTED,
                                    STARTUP_TIMEOUT, UNACKED_START, Timeouts, Watchdog)
 
 CONTROLLER, RECORDER = "controller", "recorder"

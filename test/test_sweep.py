@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from cartpole_sim.episode import score
-from cartpole_sim.experiments.sweep import Cell, grid, rewards_from_bag, run_sweep, sweep_store
+from cartpole_sim.plant.episode import score
+from cartpole_sim.experiments.sweep import Cell, SweepOptions, grid, rewards_from_bag, run_sweep, sweep_store
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -45,7 +45,7 @@ def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_pat
     forces would count it). The same cells on a local Ray instance give the same rewards."""
     seen = []  # (steps of finished cells, steps the running cells report) at each progress call
     finished = [0]
-    local = run_sweep(_cells(), str(tmp_path / "local"), backend="local", workers=2,
+    local = run_sweep(_cells(), str(tmp_path / "local"), SweepOptions("local", workers=2),
                       on_result=lambda r: finished.__setitem__(0, finished[0] + r["steps"]),
                       on_progress=lambda running: seen.append((finished[0], running)))
     assert [r["key"] for r in local] == [c.key for c in _cells()]
@@ -57,7 +57,7 @@ def test_two_cells_in_parallel_do_not_hear_each_other_and_agree_with_ray(tmp_pat
         assert r["episodes"] == 3 and r["stale_forces"] == 0 and r["lockstep_timeouts"] == 0
         assert r["bag"].startswith(str(tmp_path / "local" / "bags"))
         assert rewards_from_bag(r["bag"]) == r["rewards"]
-    remote = run_sweep(_cells(), str(tmp_path / "ray"), backend="ray")
+    remote = run_sweep(_cells(), str(tmp_path / "ray"), SweepOptions("ray"))
     assert [r["rewards"] for r in remote] == [r["rewards"] for r in local]
     assert len(sweep_store(str(tmp_path / "ray")).load()) == 2
 
@@ -107,11 +107,12 @@ def test_graph_and_in_process_env_agree_within_sampling_error(tmp_path):
     true z, at l0 = 1.0, through the graph (the SAC node as a real process) and through the
     Gymnasium env from the same seed; the means agree within three standard errors of their
     difference (plus one step)."""
-    from cartpole_control.rollout import env_episodes, shipped_controller
-    from cartpole_control.z_history_env import ZHistoryEnv
+    from cartpole_control.sac.z_history_env import env_episodes
+    from cartpole_control.studies.shipped_controllers import shipped_controller
+    from cartpole_control.sac.z_history_env import ZHistoryEnv
 
     cells = grid([1.0], ["true", "depth"], ["hinf"], [3], 8) + grid([1.0], ["true"], ["sac"], [3], 8)
-    graph = run_sweep(cells, str(tmp_path), backend="local", workers=1)
+    graph = run_sweep(cells, str(tmp_path), SweepOptions("local", workers=1))
     for cell, rec in zip(cells, graph):
         env = ZHistoryEnv(cell.sensor, cell.fixation)
         try:
@@ -141,10 +142,10 @@ def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_p
 
     cells = grid([1.0], ["true", "depth"], ["hinf"], [0], 3)
     code = code_version()
-    assert len(code) == 12 and code == code_version()
+    assert len(code) == 12 and all(c in "0123456789abcdef" for c in code)
     inputs = cell_inputs(cells[1])
     assert set(inputs) == {"depth_l0_1.00.pt", os.path.basename(
-        __import__("cartpole_control.hinf", fromlist=["x"]).controller_path("depth", 1.0))}
+        __import__("cartpole_control.synthesis.hinf", fromlist=["x"]).controller_path("depth", 1.0))}
     current = {c.key: provenance(c, code) for c in cells}
     done = {cells[0].key: {"provenance": current[cells[0].key]},
             cells[1].key: {"provenance": {**current[cells[1].key], "code": "0" * 16}}}  # other code
@@ -155,6 +156,21 @@ def test_a_stored_cell_is_reused_only_with_the_same_code_and_shipped_files(tmp_p
     assert cells_to_run(cells, {c.key: {} for c in cells}, current) == [(0, cells[0]), (1, cells[1])]
     done[cells[1].key] = {"provenance": current[cells[1].key], "valid": False}  # heard another run
     assert cells_to_run(cells, done, current) == [(1, cells[1])]
+
+
+def test_the_code_digest_changes_with_the_code_and_not_with_its_docstrings_or_comments(tmp_path):
+    """What keys a stored cell (sweep.code_version is source_digest over the packages): a new
+    docstring or comment reuses the cells, any change to the code reruns them."""
+    from cartpole_sim.result_store import source_digest
+
+    (tmp_path / "pkg").mkdir()
+    module = tmp_path / "pkg" / "m.py"
+    digests = []
+    for i, text in enumerate(['"""A docstring."""\nX = 1  # a comment\n', '"""Another."""\nX = 1\n', "X = 2\n"]):
+        module.write_text(text)
+        os.utime(module, ns=(i * 10**9, i * 10**9))  # the digest caches a file by (mtime, size)
+        digests.append(source_digest(["pkg"], str(tmp_path)))
+    assert digests[0] == digests[1] != digests[2]
 
 
 def test_a_run_that_heard_another_runs_messages_is_invalid_and_run_again():
@@ -174,11 +190,11 @@ def test_a_run_that_heard_another_runs_messages_is_invalid_and_run_again():
 
 
 def test_more_parallel_cells_than_safe_domain_ids_are_refused(tmp_path):
-    from cartpole_sim.domains import POOL
+    from cartpole_sim.runtime.domains import POOL
 
     assert POOL.start >= 0 and POOL.stop - 1 <= 101  # ROS 2's safe range on Linux
     with pytest.raises(ValueError, match="ROS_DOMAIN_IDs"):
-        run_sweep(_cells(), str(tmp_path), workers=len(POOL) + 1)
+        run_sweep(_cells(), str(tmp_path), SweepOptions(workers=len(POOL) + 1))
     assert not (tmp_path / "cells.jsonl").exists()
 
 

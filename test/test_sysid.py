@@ -8,8 +8,8 @@ import pytest
 from cartpole_control.sysid import arxhk, fullstate, n4sid
 from cartpole_control.sysid.linear_model import LinearModel
 from cartpole_control.sysid.trajectories import Trajectory, take_budget, total_samples
-from cartpole_sim.model import CartpoleParams, output_matrix, zoh_discretization
-from cartpole_sim.episode import EpisodeRules
+from cartpole_sim.plant.model import CartpoleParams, output_matrix, zoh_discretization
+from cartpole_sim.plant.episode import EpisodeRules
 
 L0 = 1.0
 

@@ -88,7 +88,7 @@ def test_median_ms_times_each_call_after_the_warm_up():
 
 
 def test_proc_memory_reads_this_process_and_samples_at_most_once_a_period():
-    from cartpole_sim.proc_memory import MemorySampler, proc_status
+    from cartpole_sim.runtime.proc_memory import MemorySampler, proc_status
 
     st = proc_status(os.getpid())
     assert st["VmRSS"] > 1000 and st["VmHWM"] >= st["VmRSS"]  # KiB: a Python with numpy is > 1 MiB
@@ -107,7 +107,7 @@ def test_proc_memory_reads_this_process_and_samples_at_most_once_a_period():
 
 # ---- the live view's client and benchmark --------------------------------------------------------
 def test_live_client_values_pick_the_compared_fields_by_type():
-    from cartpole_sim.live_client import values
+    from cartpole_sim.live.client import values
 
     wrench = SimpleNamespace(wrench=SimpleNamespace(force=SimpleNamespace(x=-2.5)))
     assert values("geometry_msgs/msg/WrenchStamped", wrench) == {"force_x": -2.5}
@@ -128,7 +128,7 @@ class _FakeSocket:
 def test_live_client_subscribes_to_the_wanted_topics_and_counts_and_decodes_messages(tmp_path):
     import io
 
-    from cartpole_sim.live_client import Client
+    from cartpole_sim.live.client import Client
 
     c = Client("127.0.0.1", 1, topics=["/a"])
     ws = _FakeSocket()
@@ -148,15 +148,15 @@ def test_live_client_subscribes_to_the_wanted_topics_and_counts_and_decodes_mess
 
 
 def test_live_client_receive_raises_when_nothing_listens():
-    from cartpole_sim.live_bench import free_port
-    from cartpole_sim.live_client import receive
+    from cartpole_sim.experiments.live_bench import free_port
+    from cartpole_sim.live.client import receive
 
     with pytest.raises(OSError):
         receive("127.0.0.1", free_port(), duration_s=1.0, connect_timeout_s=0.0)
 
 
 def test_live_bench_spec_checks_its_flags_and_an_rgb_sensor_renders_both_images():
-    from cartpole_sim.live_bench import LiveBenchSpec
+    from cartpole_sim.experiments.live_bench import LiveBenchSpec
 
     assert LiveBenchSpec(sensor="rgb").images == "both" and LiveBenchSpec().images == "depth"
     g = LiveBenchSpec(sensor="true", episodes=3, domain_id=5).graph_spec()
@@ -170,8 +170,8 @@ def test_live_bench_spec_checks_its_flags_and_an_rgb_sensor_renders_both_images(
 
 
 def test_live_bench_medians_lines_and_client_counts():
-    from cartpole_sim import protocol as proto
-    from cartpole_sim.live_bench import client_counts, medians, run_line
+    from cartpole_sim.runtime import protocol as proto
+    from cartpole_sim.experiments.live_bench import client_counts, medians, run_line
 
     rows = [{"live": False, "steps_per_s": s} for s in (100.0, 300.0, 200.0)] + \
            [{"live": True, "steps_per_s": s} for s in (90.0, 180.0, 170.0)]

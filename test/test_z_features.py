@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from cartpole_control.z_features import DifferenceFeatures, difference_basis, feature_scales, polynomial_derivatives
+from cartpole_control.sac.z_features import DifferenceFeatures, difference_basis, feature_scales, polynomial_derivatives
 
 
 def test_basis_gives_the_newest_backward_differences_and_is_invertible():

@@ -70,9 +70,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .linear_model import LinearModel
-from .reduction import reduce_keeping_unstable
-from .trajectories import Trajectory, total_samples
+from cartpole_sim.plant.model import CONTROL_PERIOD_S
+
+from cartpole_control.sysid.linear_model import LinearModel
+from cartpole_control.sysid.reduction import reduce_keeping_unstable
+from cartpole_control.sysid.trajectories import Trajectory, total_samples
 
 DEFAULT_P, DEFAULT_N = 10, 4  # paper Sec. 3.2
 DEFAULT_MARKOV = 100  # okid: Markov parameters in the Hankel matrix (see "Why two")
@@ -208,7 +210,7 @@ def _scales(trajs: list[Trajectory]) -> tuple[float, float]:
     return float(np.nanstd(z)) or 1.0, float(np.nanstd(u)) or 1.0
 
 
-def fit(trajs: list[Trajectory], p: int = DEFAULT_P, n: int = DEFAULT_N, dt_s: float = 0.02,
+def fit(trajs: list[Trajectory], p: int = DEFAULT_P, n: int = DEFAULT_N, dt_s: float = CONTROL_PERIOD_S,
         markov: int = DEFAULT_MARKOV, variant: str = VARIANTS[0], scale: bool = True,
         ridge: float = 0.0, input_lag: int = 1) -> LinearModel:
     """The ARXHK model of `variant` (see the module docstring); `markov` is okid's K only."""

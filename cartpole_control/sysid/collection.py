@@ -1,6 +1,6 @@
 """Recording system-identification data: the graph in lockstep under the excitation of Sec. 3.2.
 
-Every frame is answered with u ~ U[-10, 10] N i.i.d. (cartpole_control/excitation_node.py);
+Every frame is answered with u ~ U[-10, 10] N i.i.d. (cartpole_control/nodes/excitation_node.py);
 episodes start from ||x(0)||_inf <= 0.05 and run until |h| > 0.6 m, |theta| > 15 deg or 500
 steps. A cell (sensor, l0, pole model) is recorded as parts of ``part_episodes`` episodes,
 OUT/<cell name>/part_<k>/ (rosbag2 MCAP with z, u and the full state), each with its own seed
@@ -16,7 +16,7 @@ import time
 
 from cartpole_sim.bags.reader import BagReader
 from cartpole_sim.cells import cell_name
-from cartpole_sim.graph import GraphSpec, run_graph
+from cartpole_sim.runtime.graph import GraphSpec, run_graph
 
 EXCITATION_N = 10.0  # the excitation's bound [N] (excitation.py)
 

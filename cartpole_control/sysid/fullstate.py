@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from cartpole_sim.model import output_matrix
+from cartpole_sim.plant.model import CONTROL_PERIOD_S, output_matrix
 
-from .linear_model import LinearModel
-from .trajectories import Trajectory, total_samples
+from cartpole_control.sysid.linear_model import LinearModel
+from cartpole_control.sysid.trajectories import Trajectory, total_samples
 
 
-def fit(trajs: list[Trajectory], fixation_m: float, dt_s: float = 0.02) -> LinearModel:
+def fit(trajs: list[Trajectory], fixation_m: float, dt_s: float = CONTROL_PERIOD_S) -> LinearModel:
     X, U, Xn = [], [], []
     for t in trajs:
         ok = np.isfinite(t.u[:-1])

@@ -7,13 +7,15 @@ from dataclasses import asdict, dataclass, field
 import control
 import numpy as np
 
+from cartpole_sim.plant.model import CONTROL_PERIOD_S
+
 
 @dataclass
 class LinearModel:
     A: np.ndarray  # (n, n)
     B: np.ndarray  # (n, 1), input force [N]
     C: np.ndarray  # (1, n), output z [m]
-    dt_s: float = 0.02
+    dt_s: float = CONTROL_PERIOD_S
     method: str = ""
     provenance: dict = field(default_factory=dict)
 

@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .linear_model import LinearModel
-from .trajectories import Trajectory, total_samples
+from cartpole_sim.plant.model import CONTROL_PERIOD_S
+
+from cartpole_control.sysid.linear_model import LinearModel
+from cartpole_control.sysid.trajectories import Trajectory, total_samples
 
 DEFAULT_HORIZON, DEFAULT_N = 10, 4
 
@@ -65,7 +67,7 @@ def _inv_sqrt(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit(trajs: list[Trajectory], n: int = DEFAULT_N, horizon: int = DEFAULT_HORIZON,
-        dt_s: float = 0.02) -> LinearModel:
+        dt_s: float = CONTROL_PERIOD_S) -> LinearModel:
     i = horizon
     U, Y, used = _windows(trajs, 2 * i)
     J = U.shape[1]

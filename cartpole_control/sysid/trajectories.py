@@ -7,9 +7,13 @@ that answered it (applied from t to t+1). The last frame of an episode may have 
 """
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from cartpole_sim.result_store import DIGEST_CHARS
 
 
 @dataclass
@@ -99,3 +103,15 @@ def take_budget(trajs: list[Trajectory], samples: int, rng: np.random.Generator)
 
 def total_samples(trajs: list[Trajectory]) -> int:
     return sum(t.samples for t in trajs)
+
+
+def trajectories_digest(trajs: Sequence[Trajectory]) -> str:
+    """Digest of the recorded data itself (every state [m, m/s, rad, rad/s], z [m], u [N], in
+    order): the bags' identity as the designs see it, whatever their file names or times."""
+    h = hashlib.sha256()
+    for t in trajs:
+        for a in (t.state, t.z, t.u):
+            a = np.ascontiguousarray(a, dtype="<f8")
+            h.update(str(a.shape).encode())
+            h.update(a.tobytes())
+    return h.hexdigest()[:DIGEST_CHARS]

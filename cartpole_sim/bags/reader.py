@@ -18,8 +18,8 @@ from mcap.reader import StreamReader
 from mcap.records import Channel, Footer, Message, Schema
 from mcap_ros2.decoder import DecoderFactory
 
-from .. import protocol as proto
-from .writer import BagWriter
+from cartpole_sim.runtime import protocol as proto
+from cartpole_sim.bags.writer import BagWriter
 
 
 def mcap_files(path: str) -> list[str]:

@@ -27,11 +27,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from .. import protocol as proto
-from ..process import run_node
-from ..run_identity import ClockGate, RunIdentity, clock_stamp, header_of
-from .msgdefs import split_type
-from .writer import INFINITE, BagWriter, qos_dict
+from cartpole_sim.plant.model import CONTROL_PERIOD_S
+from cartpole_sim.runtime import protocol as proto
+from cartpole_sim.runtime.process import run_node
+from cartpole_sim.runtime.run_identity import ClockGate, RunIdentity, clock_stamp, header_of
+from cartpole_sim.bags.msgdefs import split_type
+from cartpole_sim.bags.writer import INFINITE, BagWriter, qos_dict
 
 PROGRESS_EVERY = 10  # frames between progress events (the sim's flow control)
 # Deep enough to ride out a burst while the bag file is written.
@@ -102,7 +103,7 @@ class RecorderNode(Node):
         self.pending_start: tuple[int, int] | None = None
         self.create_timer(0.05, self.check_ready)
         self.reported_total = -1
-        self.create_timer(0.02, self.report_progress)  # also when idle: the sim's last frames
+        self.create_timer(CONTROL_PERIOD_S, self.report_progress)  # also when idle: the sim's last frames
         self.get_logger().info(f"recording {len(topics)} topics into {bag}")
 
     def _callback(self, topic):

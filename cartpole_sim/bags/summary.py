@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 
-from .reader import BagReader, repair
+from cartpole_sim.bags.reader import BagReader, repair
 
 JSON_KEYS = ("topics", "duration_s", "episodes", "messages", "truncated")
 

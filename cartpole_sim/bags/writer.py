@@ -16,7 +16,7 @@ import yaml
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from . import msgdefs
+from cartpole_sim.bags import msgdefs
 
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 ROS_DISTRO = "jazzy"

@@ -3,18 +3,18 @@
 One run on one machine (issue 8), for a ``BenchSpec``:
   (a) lockstep steps/s through the ROS graph (sim -> perception -> controller -> sim) for each
       sensor x controller cell (``graph_cell``), profiled from the sim's clocks
-      (cartpole_sim/step_profile.py);
+      (cartpole_sim/runtime/step_profile.py);
   (b) the same loop in-process through the Gymnasium env (``inprocess_cell``), the reference;
   (c) the per-stage compute floor (cartpole_sim/experiments/stage_floor.py);
   (d) realtime mode (``realtime_run``): achieved rate, missed periods, late commands,
       frame-to-force latency;
   (e) peak resident memory of every process and its growth (``memory_run``,
-      cartpole_sim/proc_memory.py).
+      cartpole_sim/runtime/proc_memory.py).
 (d) and (e) size their episode counts from (a)'s mean episode length, 1.3x over.
 ``run`` measures, writes OUT/bench.json and OUT/bench.md (cartpole_sim/experiments/bench_report.py) and
 optionally prints the JSON summary line; scripts/bench.py is its command line.
 
-Controllers: H-infinity is the cell's shipped default (cartpole_control/hinf.py, "best"); SAC
+Controllers: H-infinity is the cell's shipped default (cartpole_control/synthesis/hinf.py, "best"); SAC
 is the shipped policy where one exists, else an untrained policy of the deployed shape (its
 cost per step does not depend on its weights).
 """
@@ -32,12 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from .bench_report import json_summary, markdown
-from ..cells import CONTROLLERS, SENSORS
-from ..graph import GraphSpec, run_graph
-from ..proc_memory import MemorySampler
-from .stage_floor import floor_by_sensor, stage_floor
-from ..step_profile import step_profile
+from cartpole_sim.experiments.bench_report import json_summary, markdown
+from cartpole_sim.cells import CONTROLLERS, SENSORS
+from cartpole_sim.runtime.graph import GraphSpec, run_graph
+from cartpole_sim.runtime.proc_memory import MemorySampler
+from cartpole_sim.experiments.stage_floor import floor_by_sensor, stage_floor
+from cartpole_sim.runtime.step_profile import step_profile
 
 EPISODE_MARGIN = 1.3  # (d) and (e) run this many times the steps asked, by (a)'s mean episode
 FALLBACK_EPISODE_STEPS = 100.0  # the episode length assumed when (a) did not run the cell
@@ -67,15 +67,15 @@ class BenchSpec:
 def sac_policy(sensor: str, fixation_m: float, tmpdir: str) -> tuple[str, bool]:
     """(path, shipped): the shipped policy of the cell, or an untrained one of the deployed
     shape saved once in tmpdir (timing only: its cost per step does not depend on weights)."""
-    from cartpole_control.sac import DEFAULT_FORCES, policy_path
+    from cartpole_control.sac.policy import DEFAULT_FORCES, policy_path
 
     shipped = policy_path(sensor, fixation_m)
     if os.path.exists(shipped):
         return shipped, True
     path = os.path.join(tmpdir, "untrained_sac.zip")
     if not os.path.exists(path):
-        from cartpole_control.sac_networks import make_sac
-        from cartpole_control.z_history_env import WithState, ZHistoryEnv
+        from cartpole_control.sac.networks import make_sac
+        from cartpole_control.sac.z_history_env import WithState, ZHistoryEnv
 
         env = ZHistoryEnv("true", fixation_m, forces=DEFAULT_FORCES)  # the observation the SAC node requires
         make_sac(WithState(env), "true", [1.0] * 4, seed=0, buffer_size=1, learning_starts=0).save(path)
@@ -86,8 +86,8 @@ def sac_policy(sensor: str, fixation_m: float, tmpdir: str) -> tuple[str, bool]:
 def make_controller(name: str, sensor: str, fixation_m: float, sac_path: str) -> Any:
     """The shipped H-infinity controller, or the SAC policy at sac_path (shipped or untrained):
     either answers act(z [m]) with a force [N]."""
-    from cartpole_control.rollout import shipped_controller
-    from cartpole_control.sac import SacController
+    from cartpole_control.studies.shipped_controllers import shipped_controller
+    from cartpole_control.sac.policy import SacController
 
     return shipped_controller("hinf", sensor, fixation_m) if name == "hinf" else SacController.load(sac_path)
 
@@ -107,8 +107,8 @@ def graph_cell(name: str, sensor: str, fixation_m: float, episodes: int, seed: i
 def inprocess_cell(name: str, sensor: str, fixation_m: float, episodes: int, seed: int, sac_path: str) -> dict:
     """(b) the same loop through the Gymnasium env (ZHistoryEnv: the project's sim and the same
     FixationEstimator), the controller answering the newest z of each observation."""
-    from cartpole_control.rollout import env_episodes
-    from cartpole_control.z_history_env import ZHistoryEnv
+    from cartpole_control.sac.z_history_env import env_episodes
+    from cartpole_control.sac.z_history_env import ZHistoryEnv
 
     env = ZHistoryEnv(sensor, fixation_m)
     try:

@@ -2,7 +2,7 @@
 result dict cartpole_sim/experiments/bench.py measures (the same dict bench.json holds)."""
 from __future__ import annotations
 
-from ..step_profile import split_profile
+from cartpole_sim.runtime.step_profile import split_profile
 
 NAN = float("nan")
 

@@ -28,14 +28,14 @@ import numpy as np
 from tqdm import tqdm
 
 from cartpole_sim.cells import SENSORS
-from cartpole_sim.model import CartpoleParams
+from cartpole_sim.plant.model import CartpoleParams
 from cartpole_sim.result_store import REPO_ROOT
 
-from cartpole_control.cell_data import SYSID_ROOT, CellData, load_cell, require_cells
-from cartpole_control.design import EVAL_SEED, design, max_angle, score
-from cartpole_control.design_rows import DESIGN_ROW_SOURCES, perception_digest
-from .paper_protocol import DATASETS, dataset_trajectories, paper_weights
-from cartpole_control.result_cache import ResultCache, cache_key, combine, source_digest
+from cartpole_control.sysid.cell_data import SYSID_ROOT, CellData, load_cell, require_cells
+from cartpole_control.synthesis.design import EVAL_SEED, design, max_angle, score
+from cartpole_control.studies.design_rows import DESIGN_ROW_SOURCES, perception_digest
+from cartpole_sim.experiments.paper_protocol import DATASETS, dataset_trajectories, paper_weights
+from cartpole_control.studies.result_cache import ResultCache, cache_key, combine, source_digest
 from cartpole_control.sysid import arxhk, n4sid
 
 BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix E

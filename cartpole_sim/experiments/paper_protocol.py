@@ -21,6 +21,10 @@ chosen once per observation at l0 = 1.0, as Appendix E chooses epsilon, and held
 (``choose_order``). A longer ARX memory lets the equation-error fit absorb the CNN's coloured
 error (a long ARX approximates a model with a noise filter), while on exact true z a long one
 is over-parameterized: so p depends on the observation. Both are named beside every number.
+
+Why one module of about 380 lines: the protocol's stages (the order choice, the designs, the
+graph runs, the report) share its cache keys and its loop over cells, and read top to bottom
+as the protocol goes.
 """
 from __future__ import annotations
 
@@ -35,17 +39,17 @@ import numpy as np
 from tqdm import tqdm
 
 from cartpole_sim.cells import DEFAULT_POLE_MODEL, FIXATIONS, SENSORS, cell_name
-from cartpole_sim.model import CartpoleParams
+from cartpole_sim.plant.model import CartpoleParams
 from cartpole_sim.paper import paper_tab1
 from cartpole_sim.result_store import REPO_ROOT
-from cartpole_sim.experiments.sweep import Cell, run_sweep, sweep_store
+from cartpole_sim.experiments.sweep import Cell, SweepOptions, run_sweep, sweep_store
 
-from cartpole_control.cell_data import SYSID_ROOT, CellData, load_cell, require_cells
-from cartpole_control.design import design, max_angle
-from cartpole_control.design_rows import DESIGN_ROW_SOURCES, perception_digest
-from cartpole_control.hinf import save_controller
-from cartpole_control.hinf_synthesis import PAPER_EPSILON
-from cartpole_control.result_cache import ResultCache, cache_key, combine, source_digest
+from cartpole_control.sysid.cell_data import SYSID_ROOT, CellData, load_cell, require_cells
+from cartpole_control.synthesis.design import design, max_angle
+from cartpole_control.studies.design_rows import DESIGN_ROW_SOURCES, perception_digest
+from cartpole_control.synthesis.hinf import save_controller
+from cartpole_control.synthesis.hinf_synthesis import PAPER_EPSILON
+from cartpole_control.studies.result_cache import ResultCache, cache_key, combine, source_digest
 from cartpole_control.sysid import arxhk
 from cartpole_control.sysid.trajectories import take_budget
 
@@ -372,7 +376,7 @@ def run_protocol(plan: ProtocolPlan, progress=tqdm) -> list[dict]:
         rows.append(design_controller(cache, data[(s, f)], s, f, p, k, directory, params, orders.get(s)))
     graph_cells = protocol_cells(rows, directory, plan.episodes)
     bar = progress(total=len(graph_cells), desc="paper protocol: graph runs", unit="controller")
-    records = run_sweep(graph_cells, store, workers=plan.workers,
+    records = run_sweep(graph_cells, store, SweepOptions(workers=plan.workers),
                         bag_root=os.path.join(REPO_ROOT, "bags", "paper_protocol"),
                         on_result=lambda rec: bar.update(1))
     bar.close()

@@ -23,7 +23,7 @@ import numpy as np
 from cartpole_perception.error_analysis import autocorrelation, error_stats, white_noise_fraction
 from cartpole_perception.estimator import FixationEstimator, model_path
 from cartpole_perception.evaluation import EVAL_SEED, closed_loop_errors, fresh_poses, infer_ms
-from .perception_figures import plot_closed_loop, plot_error_maps
+from cartpole_sim.experiments.perception_figures import plot_closed_loop, plot_error_maps
 
 PAPER_NRMSE = {"depth": 0.03, "rgb": 0.25}  # percent of the range of z (Sec. 3.2)
 MAX_LAG = 50  # steps (1 s at 50 Hz)
@@ -82,8 +82,8 @@ def training_meta(modality: str, fixation_m: float) -> dict:
 
 def timing_image(modality: str, fixation_m: float) -> np.ndarray:
     """The camera's image (depth or RGB) of the cartpole at TIMING_POSE."""
-    from cartpole_sim.camera import Camera, CameraConfig
-    from cartpole_sim.physics import CartpoleWorld
+    from cartpole_sim.plant.camera import Camera, CameraConfig
+    from cartpole_sim.plant.physics import CartpoleWorld
 
     world, camera = CartpoleWorld(fixation_m=fixation_m), Camera(CameraConfig())
     world.reset(TIMING_POSE)
@@ -95,7 +95,7 @@ def timing_image(modality: str, fixation_m: float) -> np.ndarray:
 def evaluate(modality: str, fixation_m: float, n: int, episodes: int, threads: list[int]) -> tuple[dict, dict]:
     """(the report row, arrays for the figures: poses and, after closed-loop episodes, rho and
     steps) of one shipped model."""
-    from cartpole_control.rollout import shipped_controller
+    from cartpole_control.studies.shipped_controllers import shipped_controller
 
     est = FixationEstimator(modality, fixation_m)
     stats, poses = pose_row(est, n)

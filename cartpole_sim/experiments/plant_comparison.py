@@ -3,7 +3,7 @@
 The paper's theory (Theorem 1) is for a point mass on a massless pole; its PyBullet ran a
 uniform rod (no URDF_USE_INERTIA_FROM_FILE), whose force-to-z zeros stay on the unit circle at
 l0 >= 2/3, so the Theorem 1 bound of its simulated plant is 1 at every fixation of Tab. 1
-(ZOH; cartpole_control/limits.py). This module joins the two plants' sweeps (each cell 100
+(ZOH; cartpole_control/synthesis/limits.py). This module joins the two plants' sweeps (each cell 100
 episodes through the graph, cartpole_sim/experiments/sweep.py) with the paper's numbers and the bound:
 
   ``comparison_rows``  one row per (sensor, controller, l0): the paper's, the rod's and the
@@ -19,11 +19,11 @@ import json
 import os
 
 from cartpole_sim.cells import DEFAULT_POLE_MODEL, PLANT_LABEL, SENSORS
-from cartpole_sim.model import CartpoleParams
+from cartpole_sim.plant.model import CartpoleParams
 from cartpole_sim.paper import paper_tab1
 from cartpole_sim.experiments.sweep_report import trends
 
-from cartpole_control.limits import poles_and_zeros, theorem1_bound
+from cartpole_control.synthesis.limits import poles_and_zeros, theorem1_bound
 
 PLANTS = ("uniform_rod", "point_mass")
 CONTROLLERS = ("hinf", "sac")
@@ -80,7 +80,7 @@ def perception_error_by_plant(fixations, sensor: str = "depth", episodes: int = 
     from cartpole_perception.estimator import FixationEstimator
     from cartpole_perception.evaluation import closed_loop_errors
 
-    from cartpole_control.rollout import shipped_controller
+    from cartpole_control.studies.shipped_controllers import shipped_controller
 
     torch.set_num_threads(1)
     rows = []

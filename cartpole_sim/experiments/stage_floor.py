@@ -13,8 +13,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..cells import CONTROLLERS, SENSORS
-from ..simulation import Simulation
+from cartpole_sim.cells import CONTROLLERS, SENSORS
+from cartpole_sim.plant.simulation import Simulation
 
 
 def median_ms(fn: Callable[[], object], n: int, warmup: int = 20) -> float:
@@ -33,8 +33,8 @@ def stage_floor(fixation_m: float, sac_path: str, n: int) -> dict[str, float]:
     """Median ms per call, n calls each, of physics_step, render, cnn_depth, cnn_rgb (the
     shipped CNNs at l0 = fixation_m [m]), controller_hinf (the shipped true-z controller) and
     controller_sac (the policy at sac_path)."""
-    from cartpole_control.rollout import shipped_controller
-    from cartpole_control.sac import SacController
+    from cartpole_control.studies.shipped_controllers import shipped_controller
+    from cartpole_control.sac.policy import SacController
     from cartpole_perception.estimator import FixationEstimator
 
     sim = Simulation(fixation_m=fixation_m, seed=0)

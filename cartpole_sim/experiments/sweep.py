@@ -29,12 +29,12 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from itertools import product
 
-from ..bags.reader import BagReader
-from ..cells import DEFAULT_POLE_MODEL, SAC_RECIPES, cell_name
-from ..result_store import ResultStore, file_digest, source_digest
-from ..episode import score
-from ..domains import POOL
-from ..graph import GraphSpec, run_graph
+from cartpole_sim.bags.reader import BagReader
+from cartpole_sim.cells import DEFAULT_POLE_MODEL, SAC_RECIPES, cell_name
+from cartpole_sim.result_store import ResultStore, file_digest, source_digest
+from cartpole_sim.plant.episode import score
+from cartpole_sim.runtime.domains import POOL
+from cartpole_sim.runtime.graph import GraphSpec, run_graph
 
 BACKENDS = ("local", "ray")
 MAX_ATTEMPTS = 3  # runs of a cell whose nodes heard another run's messages, before it stays invalid
@@ -98,8 +98,8 @@ def code_version() -> str:
 def cell_inputs(cell: Cell) -> dict[str, str]:
     """{file name: content hash} of the shipped files the cell's graph loads (its H-infinity
     controller or SAC policy, and its CNN); a missing file hashes as "missing"."""
-    from cartpole_control.hinf import controller_path
-    from cartpole_control.sac import policy_path
+    from cartpole_control.synthesis.hinf import controller_path
+    from cartpole_control.sac.policy import policy_path
     from cartpole_perception.estimator import model_path
 
     paths = []
@@ -217,11 +217,24 @@ def cells_to_run(cells: list[Cell], done: dict[str, dict], current: dict[str, di
             or not done[c.key].get("valid", True)]
 
 
-def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: int | None = None,
-              address: str | None = None, bag_images: bool = False, timeout_s: float | None = None,
+@dataclass(frozen=True)
+class SweepOptions:
+    """How a sweep runs its cells: on `backend` ("local": `workers` graphs at once on this host,
+    default one per CPU; "ray": on the Ray cluster at `address`, None: a local one), recording
+    images into the bags or not (`bag_images`), each cell given up after `timeout_s` s of wall
+    time (None: never)."""
+
+    backend: str = "local"
+    workers: int | None = None
+    address: str | None = None
+    bag_images: bool = False
+    timeout_s: float | None = None
+
+
+def run_sweep(cells: list[Cell], out_dir: str, options: SweepOptions = SweepOptions(),
               on_result=None, on_progress=None, bag_root: str | None = None) -> list[dict]:
-    """Run the cells without a record of their current provenance in OUT/cells.jsonl; return
-    every cell's record (the newest stored), in grid order.
+    """Run the cells without a record of their current provenance in OUT/cells.jsonl, as
+    `options` say; return every cell's record (the newest stored), in grid order.
 
     Bags go to bag_root/<cell>/ (default OUT/bags).
 
@@ -229,6 +242,8 @@ def run_sweep(cells: list[Cell], out_dir: str, backend: str = "local", workers: 
     with the steps of the running cells, about once a second. A failing cell raises after the
     finished ones are stored.
     """
+    backend, workers, address = options.backend, options.workers, options.address
+    bag_images, timeout_s = options.bag_images, options.timeout_s
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     store = sweep_store(out_dir)

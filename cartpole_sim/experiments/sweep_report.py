@@ -14,10 +14,10 @@ import os
 
 import numpy as np
 
-from ..cells import DEFAULT_POLE_MODEL, PLANT_LABEL, SENSORS
-from ..episode import score
-from ..paper import paper_tab1
-from ..result_store import REPO_ROOT, display_path
+from cartpole_sim.cells import DEFAULT_POLE_MODEL, PLANT_LABEL, SENSORS
+from cartpole_sim.plant.episode import score
+from cartpole_sim.paper import paper_tab1
+from cartpole_sim.result_store import REPO_ROOT, display_path
 
 ROOT = REPO_ROOT  # the repository
 PLOT_CONTROLLERS = ("sac", "hinf")
@@ -25,8 +25,8 @@ PLOT_CONTROLLERS = ("sac", "hinf")
 
 def missing_models(cells) -> list[str]:
     """Shipped files the cells need that are not there, each with how to make it."""
-    from cartpole_control.hinf import controller_path
-    from cartpole_control.sac import policy_path
+    from cartpole_control.synthesis.hinf import controller_path
+    from cartpole_control.sac.policy import policy_path
     from cartpole_perception.estimator import model_path
 
     need = set()
@@ -50,7 +50,7 @@ def aggregate(records: list[dict]) -> list[dict]:
     """Pool the seeds of each (fixation, sensor, controller, pole model, SAC recipe, label); add
     the shipped H-infinity controller's bound and norm. Records made before the rod existed name
     no pole model (point mass), before the recipes no recipe (the shipped one)."""
-    from cartpole_control.hinf import controller_path
+    from cartpole_control.synthesis.hinf import controller_path
 
     groups: dict[tuple, list[dict]] = {}
     for r in records:
@@ -231,23 +231,23 @@ def report(out_dir: str, records: list[dict], meta: dict) -> dict:
     return {"cells": cells, "trends": checks}
 
 
-def run_and_report(cells, out_dir: str, bag_root: str, command: str, backend: str = "local",
-                   workers: int | None = None, address: str | None = None, bag_images: bool = False,
-                   timeout_s: float | None = None, fresh: bool = False, report_only: bool = False,
-                   store_dir: str | None = None) -> dict:
+def run_and_report(cells, out_dir: str, bag_root: str, command: str, options=None, fresh: bool = False,
+                   report_only: bool = False, store_dir: str | None = None) -> dict:
     """Run the cells without a record of their current provenance in STORE/cells.jsonl (tqdm
     bars of cells and steps; store_dir defaults to out_dir), then write the report of every
     cell of the grid stored there into out_dir. report_only: no run; the report is of the
     stored records whatever their provenance (the meta counts those of other code or inputs)
     and keeps the meta (command, machine, wall time) of the run that made it. Returns
-    report()'s dict with "meta". KeyboardInterrupt propagates with the finished cells stored."""
+    report()'s dict with "meta". options: sweep.SweepOptions (None: the defaults).
+    KeyboardInterrupt propagates with the finished cells stored."""
     import platform
     import time
 
     from tqdm import tqdm
 
-    from .sweep import code_version, provenance, run_sweep, sweep_store
+    from cartpole_sim.experiments.sweep import SweepOptions, code_version, provenance, run_sweep, sweep_store
 
+    options = options or SweepOptions()
     if fresh and report_only:
         raise ValueError("fresh and report_only exclude each other")
     t0 = time.monotonic()
@@ -276,9 +276,8 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, backend: st
             bar_steps.refresh()
 
         try:
-            records = run_sweep(cells, store_dir or out_dir, backend=backend,
-                                workers=workers, address=address, bag_images=bag_images, timeout_s=timeout_s,
-                                bag_root=bag_root, on_result=on_result, on_progress=on_progress)
+            records = run_sweep(cells, store_dir or out_dir, options, bag_root=bag_root, on_result=on_result,
+                                on_progress=on_progress)
         finally:
             bar_cells.close()
             bar_steps.close()
@@ -286,7 +285,7 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, backend: st
     cell_of = {c.key: c for c in cells}
     stale = sorted(r["key"] for r in records if r.get("provenance") != provenance(cell_of[r["key"]], code))
     meta = {"command": command, "episodes": cells[0].episodes if cells else 0,
-            "seeds": sorted({c.seed for c in cells}), "backend": backend, "wall_s": time.monotonic() - t0,
+            "seeds": sorted({c.seed for c in cells}), "backend": options.backend, "wall_s": time.monotonic() - t0,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
             "store": display_path(store.path)}
     previous = os.path.join(out_dir, "summary.json")

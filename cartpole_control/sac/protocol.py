@@ -1,0 +1,154 @@
+"""SAC by the paper's protocol beside ours (issue 39): the ladder of departures and Tab. 1's SAC
+column by the paper's protocol.
+
+The paper's agent (Sec. 3.3, Appendix F) reads the last H = 200 perceived z and nothing else,
+with critics on the same observation. The shipped recipe (README, SAC) departs from it three
+ways; the ladder adds them one at a time, each rung a configuration of scripts/train_sac.py:
+
+  ============================  ==========  ===========  ======  ==================================
+  rung                          critic      actor input  forces  train_sac.py flags
+  ============================  ==========  ===========  ======  ==================================
+  paper                         z history   raw          0       --critic z --actor-input raw --forces 0
+  + asymmetric critic           sim state   raw          0       --actor-input raw --forces 0
+  + own past forces             sim state   raw          10      --actor-input raw
+  + difference basis (shipped)  sim state   differences  10      (none)
+  ============================  ==========  ===========  ======  ==================================
+
+Every run writes its policy with metadata (.json beside the .zip: env steps used, the
+deterministic validation over 20 episodes); this module reads those files, and for the paper
+column the sweep's 100 graph episodes (``scripts/sweep.py --sac-recipe paper``), into
+reports/sac/paper_protocol.json with the schema of issue 39.
+"""
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+
+from cartpole_sim.cells import FIXATIONS, PLANT_LABEL, SENSORS
+from cartpole_sim.paper import paper_tab1
+from cartpole_sim.result_store import REPO_ROOT
+
+from cartpole_control.sac.policy import POLICY_DIR
+from cartpole_control.sac.training import TrainingConfig, policy_stem
+
+RUNGS: tuple[tuple[str, dict], ...] = (
+    ("paper", {"critic": "z", "actor_input": "raw", "forces": 0}),
+    ("+ asymmetric critic", {"critic": "state", "actor_input": "raw", "forces": 0}),
+    ("+ own past forces", {"critic": "state", "actor_input": "raw", "forces": 10}),
+    ("+ difference basis (shipped)", {"critic": "state", "actor_input": "differences", "forces": 10}),
+)
+PAPER_RUNG = RUNGS[0][1]
+
+
+def rung_config(rung: str, pole_model: str = "point_mass", policy_dir: str = POLICY_DIR) -> TrainingConfig:
+    """The train_sac.py configuration of a rung (RUNGS) on a plant, its policies in policy_dir."""
+    return TrainingConfig(**dict(RUNGS)[rung], pole_model=pole_model, out_dir=policy_dir)
+
+
+def policy_record(sensor: str, fixation_m: float, config: TrainingConfig) -> dict | None:
+    """The metadata train_sac.py wrote beside the policy of (cell, config); None if not trained."""
+    path = policy_stem(sensor, fixation_m, config) + ".json"
+    if not os.path.exists(path):
+        return None
+    with open(path) as fh:
+        record = json.load(fh)
+    trained_on = record.get("trained_on")  # a transfer names the sensor it was trained on
+    if isinstance(trained_on, dict) and trained_on.get("sensor") != sensor:
+        return None
+    return record
+
+
+def ladder_entries(sensors: Sequence[str] = ("true", "depth"), fixations: Sequence[float] = FIXATIONS,
+                   pole_model: str = "point_mass", policy_dir: str = POLICY_DIR) -> list[dict]:
+    """One entry per (cell, rung) whose policy was trained on the cell's own perception:
+    env steps used, the deterministic validation's mean reward and success rate."""
+    out = []
+    for s in sensors:
+        for f in fixations:
+            for rung, _ in RUNGS:
+                rec = policy_record(s, f, rung_config(rung, pole_model, policy_dir))
+                if rec is None:
+                    continue
+                ev = rec["evaluation"]
+                out.append({"sensor": s, "l0": f, "plant": pole_model, "rung": rung, "env_steps": rec["env_steps"],
+                            "budget": rec["budget"]["env_steps"], "stopped_early": rec.get("stopped_early") is not None,
+                            "mean_reward": ev["mean_reward"], "success_rate": ev["success_rate"],
+                            "validation_episodes": ev["episodes"]})
+    return out
+
+
+def protocol_entries(sweep_results: Sequence[dict], policy_dir: str = POLICY_DIR) -> list[dict]:
+    """One entry per paper-recipe SAC cell of a sweep (results.json of ``--sac-recipe paper``):
+    its 100 graph episodes, beside the paper's SAC number and the env steps it trained for."""
+    paper = paper_tab1()
+    out = []
+    for r in sweep_results:
+        if r["controller"] != "sac" or r.get("sac_recipe") != "paper":
+            continue
+        pm = r.get("pole_model", "point_mass")
+        rec = policy_record(r["sensor"], r["fixation"], TrainingConfig(**PAPER_RUNG, pole_model=pm, out_dir=policy_dir))
+        ref = paper.get((r["fixation"], r["sensor"], "sac"))
+        out.append({"sensor": r["sensor"], "l0": r["fixation"], "plant": pm, "observation": "z (H = 200)",
+                    "critic": "z history", "trained_on": r["sensor"],
+                    "env_steps": None if rec is None else rec["env_steps"], "episodes": r["episodes"],
+                    "mean_reward": r["mean_reward"], "success_rate": r["success_rate"], "stderr": r["stderr"],
+                    "paper_mean_reward": None if ref is None else ref[0],
+                    "paper_success_rate": None if ref is None else ref[1]})
+    return sorted(out, key=lambda e: (e["plant"], SENSORS.index(e["sensor"]), -e["l0"]))
+
+
+def ladder_table(entries: Sequence[dict]) -> str:
+    """Markdown: a row per cell, a column per rung (mean reward, success, env steps)."""
+    rungs = [r for r, _ in RUNGS]
+    lines = ["| sensor | l0 | plant | " + " | ".join(rungs) + " |", "|---|---|---|" + "---|" * len(rungs)]
+    cells = sorted({(e["sensor"], e["l0"], e["plant"]) for e in entries},
+                   key=lambda c: (c[2], SENSORS.index(c[0]), -c[1]))
+    for s, f, pm in cells:
+        row = []
+        for rung in rungs:
+            e = next((e for e in entries if (e["sensor"], e["l0"], e["plant"], e["rung"]) == (s, f, pm, rung)), None)
+            row.append("-" if e is None else
+                       f"{e['mean_reward']:.1f} ({e['success_rate']:.2f}) at {e['env_steps']:,}")
+        lines.append(f"| {s} | {f:.1f} | {PLANT_LABEL[pm]} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def protocol_table(entries: Sequence[dict]) -> str:
+    lines = ["| sensor | l0 | plant | env steps | mean reward (se) | success | paper RL mean / success |",
+             "|---|---|---|---|---|---|---|"]
+    for e in entries:
+        paper = "-" if e["paper_mean_reward"] is None else f"{e['paper_mean_reward']:.2f} / {e['paper_success_rate']:.2f}"
+        steps = "-" if e["env_steps"] is None else f"{e['env_steps']:,}"
+        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {PLANT_LABEL[e['plant']]} | {steps} "
+                     f"| {e['mean_reward']:.1f} ({e['stderr']:.1f}) | {e['success_rate']:.2f} | {paper} |")
+    return "\n".join(lines)
+
+
+def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: Sequence[str] = (),
+                 command: str = "python scripts/sac_protocol_report.py") -> str:
+    """reports/sac/paper_protocol.{json,md} from the policies' metadata and the given sweep
+    results.json files (paper-recipe SAC cells); returns the JSON path."""
+    results = []
+    for path in sweeps:
+        with open(path) as fh:
+            results += json.load(fh)
+    ladder = ladder_entries() + ladder_entries(("true",), FIXATIONS, "uniform_rod")
+    protocol = protocol_entries(results)
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, "paper_protocol.json")
+    with open(path, "w") as fh:
+        json.dump({"command": command, "sweeps": [os.path.relpath(p, REPO_ROOT) for p in sweeps],
+                   "rungs": {r: c for r, c in RUNGS}, "paper_protocol": protocol, "ladder": ladder}, fh, indent=1)
+    with open(os.path.join(out, "paper_protocol.md"), "w") as fh:
+        fh.write("# SAC by the paper's protocol, and the ladder of departures\n\n"
+                 f"`{command}` (cartpole_control/sac/protocol.py). The paper's protocol (Appendix F): the "
+                 "last 200 perceived z alone, raw (divided by its spread), critics on the same history, "
+                 "trained on the cell's own perception with the paper's reward and episode rules "
+                 "(`scripts/train_sac.py --critic z --actor-input raw --forces 0`); each policy ran 100 "
+                 "episodes through the ROS graph (`scripts/sweep.py --sac-recipe paper`).\n\n"
+                 + protocol_table(protocol) + "\n\n## The ladder\n\nOne departure added per column, "
+                 "left to right, to the shipped recipe; mean reward (success rate) of the deterministic "
+                 "validation (20 episodes, the training script's) at the env steps the run used. '-': "
+                 "not trained yet.\n\n" + ladder_table(ladder) + "\n")
+    return path

@@ -1,0 +1,80 @@
+"""Fig. 4 of the paper: the maximum stabilized angle against the identification budget.
+
+Per fixation and identification method (ARXHK, the paper's; N4SID beside it), `datasets`
+random datasets at each budget of BUDGETS samples (Appendix E), each a cached design
+(design_rows); the plot draws the median and quartiles, one panel per data sensor.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from cartpole_sim.plant.model import CartpoleParams
+
+from cartpole_control.sysid.cell_data import CellData
+from cartpole_control.studies.design_rows import DesignSpec, design_row
+from cartpole_sim.result_store import ResultStore
+
+BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix E
+FIG4_METHODS = ("arxhk", "n4sid")
+
+
+def fig4_rows(cache: ResultStore, cell: CellData, fixation_m: float, sensor: str, budgets: Sequence[int],
+              methods: Sequence[str], datasets: int, epsilon: float, nu: float, iterations: int = 10,
+              params: CartpoleParams = CartpoleParams(), progress: Callable[[int], object] = lambda n: None
+              ) -> list[dict]:
+    """The designs of one panel's fixation: every budget the cell holds, method and dataset,
+    identified on and tested with `sensor`. progress(n) is told of n designs done (or skipped)."""
+    rows = []
+    for b in budgets:
+        if b > cell.samples:
+            progress(datasets * len(methods))
+            continue
+        for m in methods:
+            for k in range(datasets):
+                spec = DesignSpec(m, fixation_m, b, k, epsilon, (sensor,), sensor, iterations, nu=nu, params=params)
+                rows.append(dict(design_row(cache, cell, spec), fig4=True))
+                progress(1)
+    return rows
+
+
+def fig4_points(rows: Sequence[dict], sensor: str, fixation_m: float, method: str) -> dict[int, list[float]]:
+    """{samples: [angle per dataset]} of one curve."""
+    pts: dict[int, list[float]] = {}
+    for r in rows:
+        if (r["data_sensor"] == sensor and r["fixation"] == fixation_m and r["method"] == method and r.get("fig4")
+                and sensor in r["angles"]):
+            pts.setdefault(r["samples"], []).append(r["angles"][sensor])
+    return pts
+
+
+def plot_fig4(rows: Sequence[dict], fixations: Sequence[float], sensors: Sequence[str],
+              methods: Sequence[str], path: str) -> None:
+    """Median and quartiles per (fixation, method), one panel per sensor, saved as PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(sensors), figsize=(4.2 * len(sensors), 3.4), squeeze=False)
+    styles: Mapping[str, tuple[str, str]] = {"arxhk": ("-", "o"), "n4sid": ("--", "s")}
+    for ax, s in zip(axes[0], sensors):
+        for i, f in enumerate(fixations):
+            for m in methods:
+                pts = fig4_points(rows, s, f, m)
+                if not pts:
+                    continue
+                xs = sorted(pts)
+                q = np.array([np.percentile(pts[x], [25, 50, 75]) for x in xs])
+                ls, mk = styles[m]
+                ax.plot(xs, q[:, 1], ls, marker=mk, color=f"C{i}", label=f"{m}, l0 = {f:.1f}")
+                ax.fill_between(xs, q[:, 0], q[:, 2], color=f"C{i}", alpha=0.15)
+        ax.set_xscale("log")
+        ax.set_xlabel("identification samples")
+        ax.set_ylabel("max stabilized angle [deg]")
+        ax.set_title(f"H-inf on identified model, {s}")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
