@@ -49,6 +49,20 @@ def fig4_points(rows: Sequence[dict], sensor: str, fixation_m: float, method: st
     return pts
 
 
+METHOD_STYLES: Mapping[str, tuple[str, str]] = {"arxhk": ("-", "o"), "n4sid": ("--", "s")}  # line, marker
+
+
+def plot_quartiles(ax, pts: Mapping[int, Sequence[float]], method: str, color: str, label: str,
+                   alpha: float = 0.15) -> None:
+    """One Fig. 4 curve on `ax`: the median over datasets against the budget, and the band of
+    the 25th to 75th percentiles; `pts` is {samples: [value per dataset]}."""
+    xs = sorted(pts)
+    q = np.array([np.percentile(pts[x], [25, 50, 75]) for x in xs])
+    ls, mk = METHOD_STYLES[method]
+    ax.plot(xs, q[:, 1], ls, marker=mk, color=color, label=label)
+    ax.fill_between(xs, q[:, 0], q[:, 2], color=color, alpha=alpha)
+
+
 def plot_fig4(rows: Sequence[dict], fixations: Sequence[float], sensors: Sequence[str],
               methods: Sequence[str], path: str) -> None:
     """Median and quartiles per (fixation, method), one panel per sensor, saved as PNG."""
@@ -58,18 +72,12 @@ def plot_fig4(rows: Sequence[dict], fixations: Sequence[float], sensors: Sequenc
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(sensors), figsize=(4.2 * len(sensors), 3.4), squeeze=False)
-    styles: Mapping[str, tuple[str, str]] = {"arxhk": ("-", "o"), "n4sid": ("--", "s")}
     for ax, s in zip(axes[0], sensors):
         for i, f in enumerate(fixations):
             for m in methods:
                 pts = fig4_points(rows, s, f, m)
-                if not pts:
-                    continue
-                xs = sorted(pts)
-                q = np.array([np.percentile(pts[x], [25, 50, 75]) for x in xs])
-                ls, mk = styles[m]
-                ax.plot(xs, q[:, 1], ls, marker=mk, color=f"C{i}", label=f"{m}, l0 = {f:.1f}")
-                ax.fill_between(xs, q[:, 0], q[:, 2], color=f"C{i}", alpha=0.15)
+                if pts:
+                    plot_quartiles(ax, pts, m, f"C{i}", f"{m}, l0 = {f:.1f}")
         ax.set_xscale("log")
         ax.set_xlabel("identification samples")
         ax.set_ylabel("max stabilized angle [deg]")

@@ -36,6 +36,7 @@ from cartpole_control.synthesis.design import EVAL_SEED, design, max_angle, scor
 from cartpole_control.studies.design_rows import DESIGN_ROW_SOURCES, perception_digest
 from cartpole_sim.experiments.paper_protocol import DATASETS, dataset_trajectories, paper_weights
 from cartpole_control.studies.result_cache import ResultCache, cache_key, combine, source_digest
+from cartpole_control.studies.sample_complexity import plot_quartiles
 from cartpole_control.sysid import arxhk, n4sid
 
 BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix E
@@ -113,19 +114,13 @@ def plot_fig4(rows: Sequence[dict], sensors: Sequence[str], fixations: Sequence[
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, len(sensors), figsize=(4.2 * len(sensors), 6.4), squeeze=False)
-    styles = {"arxhk": ("-", "o"), "n4sid": ("--", "s")}
     for j, s in enumerate(sensors):
         for i, f in enumerate(fixations):
             for m in METHODS:
                 for ax, field in zip(axes[:, j], ("reward", "angle_deg")):
                     pts = curves(rows, s, f, m, field)
-                    if not pts:
-                        continue
-                    xs = list(pts)
-                    q = np.array([np.percentile(pts[x], [25, 50, 75]) for x in xs])
-                    ls, mk = styles[m]
-                    ax.plot(xs, q[:, 1], ls, marker=mk, color=f"C{i}", label=f"{m}, l0 = {f:.1f}")
-                    ax.fill_between(xs, q[:, 0], q[:, 2], color=f"C{i}", alpha=0.12)
+                    if pts:
+                        plot_quartiles(ax, pts, m, f"C{i}", f"{m}, l0 = {f:.1f}", alpha=0.12)
         for ax, name in zip(axes[:, j], ("mean reward (20 trials)", "max stabilized angle [deg]")):
             ax.set_xscale("log")
             ax.set_xlabel("identification samples")
