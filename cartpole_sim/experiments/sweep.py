@@ -17,6 +17,10 @@ A cell whose nodes dropped any message of another run (run_graph's
 again on a fresh domain, up to MAX_ATTEMPTS times, and keeps the invalid attempts in the record
 (``invalid_attempts``); a record still invalid after them (``valid``: false) is stored, shown, and
 run again by the next sweep.
+
+Why one module of about 320 lines: cells, their provenance, the two backends and the store are
+one mechanism (what a cell is decides when it reruns and where it runs); the report is
+sweep_report.py.
 """
 from __future__ import annotations
 
