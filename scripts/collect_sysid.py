@@ -57,17 +57,17 @@ def main(argv=None) -> int:
         ap.error("fixations must be in (0, 1]")
     from tqdm import tqdm
 
-    from cartpole_control.sysid.collection import collect_cell
+    from cartpole_control.sysid.collection import Collection, collect_cell
     from cartpole_sim.runtime.graph import GraphError
 
     cells = [(f, s) for f in a.fixations for s in a.sensors]
     command = " ".join(["python", "scripts/collect_sysid.py"] + (argv if argv is not None else sys.argv[1:]))
+    plan = Collection(a.out, a.episodes, a.part_episodes, a.seed, a.domain_id, a.pole_model, command)
     results = []
     with tqdm(total=a.episodes * len(cells), unit="ep", desc="collect") as bar:
         for f, s in cells:
             try:
-                results.append(collect_cell(a.out, s, f, a.episodes, a.part_episodes, a.seed,
-                                            a.domain_id, bar, a.pole_model, command))
+                results.append(collect_cell(plan, s, f, bar))
             except GraphError as e:
                 print(f"collect_sysid: {s} l0={f}: {e}", file=sys.stderr)
                 return 1

@@ -133,15 +133,17 @@ def test_collection_records_parts_resumes_and_names_the_rod_cell(tmp_path, domai
     """One part of one episode on the rod through the graph; a rerun records nothing new."""
     from tqdm import tqdm
 
-    from cartpole_control.sysid.collection import cell_dir, collect_cell, part_complete
+    from cartpole_control.sysid.collection import Collection, cell_dir, collect_cell, part_complete
     from cartpole_control.sysid.trajectories import from_bags
 
     out = str(tmp_path)
     assert cell_dir(out, "true", 0.9, "uniform_rod").endswith("true_l0_0.90_rod")
     assert not part_complete(str(tmp_path / "none"), 1)
     with tqdm(disable=True) as bar:
-        first = collect_cell(out, "true", 0.9, 1, 1, 0, domain_id, bar, "uniform_rod", "cmd")
-        again = collect_cell(out, "true", 0.9, 1, 1, 0, domain_id, bar, "uniform_rod", "cmd")
+        plan = Collection(out, episodes=1, part_episodes=1, seed=0, domain_id=domain_id, pole_model="uniform_rod",
+                          command="cmd")
+        first = collect_cell(plan, "true", 0.9, bar)
+        again = collect_cell(plan, "true", 0.9, bar)
     assert first["new_steps"] > 0 and again["new_steps"] == 0
     meta = json.load(open(os.path.join(first["dir"], "collection.json")))
     assert meta["pole_model"] == "uniform_rod" and meta["parts"] == 1 and meta["command"] == "cmd"

@@ -33,7 +33,7 @@ from cartpole_control.studies.ident_check import IO_METHODS, ident_document, ide
 from cartpole_control.studies.noise_study import NOISE_SIGMAS_M, noise_design, noise_document, noise_table
 from cartpole_sim.result_store import REPO_ROOT, ResultStore
 from cartpole_control.studies.result_cache import CACHE_DIR
-from cartpole_control.studies.sample_complexity import BUDGETS, fig4_rows, plot_fig4
+from cartpole_control.studies.sample_complexity import BUDGETS, Fig4Grid, fig4_rows, plot_fig4
 from cartpole_control.studies.shipped_table import shipped_document, shipped_rows
 from cartpole_control.studies.tab2 import row_force_limit, tab2_document, tab2_rows
 from cartpole_control.synthesis.weight_selection import WEIGHTS_FILE, chosen_weights
@@ -115,8 +115,9 @@ def compute(plan: ReportPlan, cache: ResultStore) -> ReportRows:
         out.ident += ident_rows(true.trajs, f, p)
     for s in [] if plan.skip_fig4 else plan.fig4_sensors:
         for f in plan.fixations:
-            out.designs += fig4_rows(cache, load_cell(plan.bags_root, s, f, plan.pole_model), f, s, plan.budgets,
-                                     plan.fig4_methods, plan.datasets, eps[s], nu[s], plan.iterations, p, bar.update)
+            grid = Fig4Grid(plan.budgets, plan.fig4_methods, plan.datasets, plan.iterations)
+            out.designs += fig4_rows(cache, load_cell(plan.bags_root, s, f, plan.pole_model), f, s, grid, eps[s], nu[s],
+                                     p, bar.update)
     bar.close()
     out.shipped = shipped_rows(plan.fixations, plan.pole_model, plan.controllers)
     return out

@@ -7,6 +7,7 @@ random datasets at each budget of BUDGETS samples (Appendix E), each a cached de
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,12 +21,24 @@ BUDGETS = (100, 1000, 5000, 10000, 15000, 20000)  # Appendix E
 FIG4_METHODS = ("arxhk", "n4sid")
 
 
-def fig4_rows(cache: ResultStore, cell: CellData, fixation_m: float, sensor: str, budgets: Sequence[int],
-              methods: Sequence[str], datasets: int, epsilon: float, nu: float, iterations: int = 10,
-              params: CartpoleParams = CartpoleParams(), progress: Callable[[int], object] = lambda n: None
-              ) -> list[dict]:
-    """The designs of one panel's fixation: every budget the cell holds, method and dataset,
-    identified on and tested with `sensor`. progress(n) is told of n designs done (or skipped)."""
+@dataclass(frozen=True)
+class Fig4Grid:
+    """The designs of a Fig. 4 panel: every identification budget [samples] x method x dataset
+    seed (0 .. datasets - 1), each angle found in `iterations` bisection steps."""
+
+    budgets: Sequence[int] = BUDGETS
+    methods: Sequence[str] = ("arxhk", "n4sid")
+    datasets: int = 7
+    iterations: int = 10
+
+
+def fig4_rows(cache: ResultStore, cell: CellData, fixation_m: float, sensor: str, grid: Fig4Grid, epsilon: float,
+              nu: float, params: CartpoleParams = CartpoleParams(),
+              progress: Callable[[int], object] = lambda n: None) -> list[dict]:
+    """The designs of one panel's fixation: every budget of `grid` the cell holds, method and
+    dataset, identified on and tested with `sensor`. progress(n) is told of n designs done (or
+    skipped)."""
+    budgets, methods, datasets, iterations = grid.budgets, grid.methods, grid.datasets, grid.iterations
     rows = []
     for b in budgets:
         if b > cell.samples:

@@ -13,6 +13,7 @@ import json
 import os
 import shutil
 import time
+from dataclasses import dataclass
 
 from cartpole_sim.bags.reader import BagReader
 from cartpole_sim.cells import cell_name
@@ -34,11 +35,27 @@ def part_complete(path: str, episodes: int) -> bool:
     return not reader.truncated and len(reader.episode_events()) >= episodes
 
 
-def collect_cell(out: str, sensor: str, fixation: float, episodes: int, part_episodes: int,
-                 seed: int, domain_id: int | None, bar, pole_model: str = "point_mass", command: str = "") -> dict:
+@dataclass(frozen=True)
+class Collection:
+    """What a collection records for every cell: `episodes` episodes in parts of
+    `part_episodes` under OUT (`out`), seeded from `seed`, on `domain_id` (None: a free one),
+    of the plant `pole_model`; `command` is written beside the bags."""
+
+    out: str
+    episodes: int
+    part_episodes: int = 250
+    seed: int = 0
+    domain_id: int | None = None
+    pole_model: str = "point_mass"
+    command: str = ""
+
+
+def collect_cell(plan: Collection, sensor: str, fixation: float, bar) -> dict:
     """Record the cell's missing parts (``bar``: a tqdm bar advanced by episodes, finished
     parts included); returns {fixation, sensor, pole_model, episodes, dir, new_steps,
     steps_per_s}. Raises GraphError if a graph fails."""
+    out, episodes, part_episodes, seed = plan.out, plan.episodes, plan.part_episodes, plan.seed
+    domain_id, pole_model, command = plan.domain_id, plan.pole_model, plan.command
     cdir = cell_dir(out, sensor, fixation, pole_model)
     os.makedirs(cdir, exist_ok=True)
     parts = (episodes + part_episodes - 1) // part_episodes
