@@ -119,10 +119,10 @@ class PerceptionNode(Node):
         self.wait_timer.cancel()
         if self.sensor == "true":
             self.input = self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states,
-                                                  proto.HANDSHAKE_QOS)
+                                                  proto.reader_qos())
         else:
             topic = proto.DEPTH_TOPIC if self.sensor == "depth" else proto.COLOR_TOPIC
-            self.input = self.create_subscription(Image, topic, self.on_image, proto.HANDSHAKE_QOS)
+            self.input = self.create_subscription(Image, topic, self.on_image, proto.reader_qos(images=True))
 
     def publish(self, header, z: float) -> None:
         out = PointStamped()

@@ -24,7 +24,9 @@ SWEEP = os.path.join(ROOT, "scripts", "sweep.py")
 
 # What this file tests is isolation, not timing: with three graphs on 2 loaded cores (CI) a
 # controller was once not run for over the default 1 s, and a frame stepped with 0 N changes the
-# rewards as a foreign force would. 20 s keeps a stall from reading as a leak.
+# rewards as a foreign force would. 20 s keeps a stall from reading as a leak. (A frame that
+# waited the whole 20 s was a lost message: the shared-domain nodes now read with deep
+# histories, protocol.reader_qos.)
 LOCKSTEP_TIMEOUT_S = "20"
 
 
@@ -171,3 +173,19 @@ def test_two_sweeps_at_once_get_what_each_gets_alone(tmp_path):
         assert rec["rewards"] == before["rewards"]
         assert rec["valid"] and rec["foreign_messages"] == {} and rec["invalid_attempts"] == []
         assert rec["lockstep_timeouts"] == 0 and rec["stale_forces"] == 0
+
+
+def test_a_shared_domain_graph_reads_with_deep_histories(monkeypatch):
+    """The nodes of a graph on a shared domain read their lockstep topics with histories deep
+    enough that the other graph's messages never evict one of theirs (protocol.reader_qos)."""
+    from cartpole_sim.runtime import protocol as proto
+    from cartpole_sim.runtime.node_table import graph_env
+
+    assert graph_env(5, shared_domain=True)[proto.SHARED_DOMAIN_ENV] == "1"
+    assert graph_env(5)[proto.SHARED_DOMAIN_ENV] == "0"
+    monkeypatch.setenv(proto.SHARED_DOMAIN_ENV, "0")
+    assert proto.reader_qos() is proto.HANDSHAKE_QOS and proto.HANDSHAKE_QOS.depth == 100
+    monkeypatch.setenv(proto.SHARED_DOMAIN_ENV, "1")
+    deep, images = proto.reader_qos(), proto.reader_qos(images=True)
+    assert deep.depth == proto.SHARED_READER_DEPTH >= 100 * proto.HANDSHAKE_QOS.depth
+    assert images.depth == proto.SHARED_IMAGE_READER_DEPTH and deep.reliability == proto.HANDSHAKE_QOS.reliability

@@ -54,9 +54,11 @@ class ControllerNode(Node):
         self.pub_ack = self.create_publisher(DiagnosticArray, proto.EPISODE_ACK_TOPIC, proto.EPISODE_QOS)
         self.create_subscription(DiagnosticArray, proto.EPISODE_TOPIC, self.on_episode, proto.EPISODE_QOS)
         if input_kind == "fixation":
-            self.input = self.create_subscription(PointStamped, proto.FIXATION_TOPIC, self.on_fixation, q)
+            self.input = self.create_subscription(PointStamped, proto.FIXATION_TOPIC, self.on_fixation,
+                                                  proto.reader_qos())
         else:
-            self.input = self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states, q)
+            self.input = self.create_subscription(JointState, proto.JOINT_STATES_TOPIC, self.on_joint_states,
+                                                  proto.reader_qos())
 
     def on_episode(self, msg: DiagnosticArray) -> None:
         if not self.identity.admit(msg.header.frame_id, proto.EPISODE_TOPIC):

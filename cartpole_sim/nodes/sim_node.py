@@ -160,7 +160,7 @@ class SimNode(Node):
         if "rgb" in self.sim.render:
             self.pub_color = self.create_publisher(Image, proto.COLOR_TOPIC, q)
         self.pub_info = self.create_publisher(CameraInfo, proto.CAMERA_INFO_TOPIC, q)
-        self.create_subscription(WrenchStamped, proto.FORCE_TOPIC, self.on_force, q)
+        self.create_subscription(WrenchStamped, proto.FORCE_TOPIC, self.on_force, proto.reader_qos())
         self.sub_ack = self.create_subscription(DiagnosticArray, proto.EPISODE_ACK_TOPIC, self.on_ack,
                                                 proto.EPISODE_QOS)
         self.camera_info = camera_info_msg(camera)

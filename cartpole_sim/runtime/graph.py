@@ -209,7 +209,7 @@ def _run_on_domain(spec: GraphSpec, domain_id: int, run_id: str, lease: DomainLe
     os.makedirs(WORK_ROOT, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"{os.getpid()}_", dir=WORK_ROOT) as workdir:
         cmds = node_commands(spec, workdir, run_id)
-        env = graph_env(domain_id)
+        env = graph_env(domain_id, spec.shared_domain)
         out = log if log is not None else subprocess.DEVNULL
         procs: dict[str, subprocess.Popen] = {}
         setup = _child_setup(spec.rt_priority if spec.mode == "realtime" else 0)

@@ -181,9 +181,12 @@ def node_commands(spec: GraphSpec, workdir: str, run_id: str = "") -> dict[str, 
     return cmds
 
 
-def graph_env(domain_id: int) -> dict:
+def graph_env(domain_id: int, shared_domain: bool = False) -> dict:
+    """The nodes' environment: the domain, discovery on this host, Fast DDS with the package's
+    profile, and, for a graph on a shared domain, the deep reader histories (protocol.reader_qos)."""
     env = dict(os.environ)
     env.update({"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
                 "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp", "PYTHONUNBUFFERED": "1",
-                "FASTRTPS_DEFAULT_PROFILES_FILE": FASTDDS_PROFILE})
+                "FASTRTPS_DEFAULT_PROFILES_FILE": FASTDDS_PROFILE,
+                proto.SHARED_DOMAIN_ENV: "1" if shared_domain else "0"})
     return env

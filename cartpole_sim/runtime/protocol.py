@@ -42,6 +42,8 @@ hold every message it published, since undelivered samples die with its writers.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -81,6 +83,28 @@ CONTROLLER, RECORDER, PERCEPTION = "controller", "recorder", "perception"  # the
 HANDSHAKE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.VOLATILE)
+# A reader's history holds every message of its topic until the node takes it: on a domain two
+# graphs share on purpose (--shared-domain) the other graph's too, which the run check drops
+# only once taken. While a node is not run, a burst of them can evict one of this run's from a
+# keep_last 100 history, and the lockstep then waits for a force that never comes (the
+# parallel-graphs test lost one so, 53,409 foreign messages beside 574 frames, under CI load).
+# The nodes of such a graph (SHARED_DOMAIN_ENV=1, set by the launcher) read with histories deep
+# enough for many seconds of the other graph's traffic: ``reader_qos``.
+SHARED_DOMAIN_ENV = "CARTPOLE_SHARED_DOMAIN"
+SHARED_READER_DEPTH = 20_000  # joint states, fixations, forces: a few hundred bytes each
+SHARED_IMAGE_READER_DEPTH = 1_000  # images: up to 120 kB each
+
+
+def reader_qos(images: bool = False) -> QoSProfile:
+    """The QoS a node's lockstep subscription reads with: HANDSHAKE_QOS, or, on a shared domain,
+    the same with a deep history."""
+    if os.environ.get(SHARED_DOMAIN_ENV) != "1":
+        return HANDSHAKE_QOS
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                      depth=SHARED_IMAGE_READER_DEPTH if images else SHARED_READER_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
 EPISODE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
