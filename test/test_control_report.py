@@ -16,7 +16,7 @@ from cartpole_control.studies.closed_loop_noise import closed_loop_table
 from cartpole_control.studies.control_report import ReportPlan, results_json, ReportRows, run_report, table_name
 from cartpole_control.studies.ident_check import roots
 from cartpole_control.studies.noise_study import noise_table, noisy
-from cartpole_control.studies.result_cache import trajectories_digest
+from cartpole_control.sysid.trajectories import trajectories_digest
 from cartpole_control.studies.shipped_table import shipped_rows
 from cartpole_control.synthesis.shipping import pick_median
 from cartpole_control.sysid.trajectories import Trajectory, total_samples

@@ -1,5 +1,4 @@
-"""The control report's cache: the project's result store under runs/control/, and the digest
-of recorded data its keys use.
+"""The control report's cache: the project's result store under runs/control/.
 
 The store, the code and file digests and the key form are cartpole_sim/result_store.py (the
 sweep keeps its cells in the same store); they are named here too (``ResultCache`` is that
@@ -15,7 +14,5 @@ import os
 from cartpole_sim.result_store import REPO_ROOT
 from cartpole_sim.result_store import ResultStore as ResultCache  # noqa: F401 (named here, see above)
 from cartpole_sim.result_store import cache_key, combine, file_digest, source_digest, source_files  # noqa: F401
-
-from cartpole_control.sysid.trajectories import trajectories_digest  # noqa: F401 (named here, see above)
 
 CACHE_DIR = os.path.join(REPO_ROOT, "runs", "control")

@@ -33,10 +33,8 @@ from cartpole_sim.runtime.ports import check_port_free
 from cartpole_sim.runtime.run_identity import new_run_id
 
 # What the graph is (its nodes, their commands and parameters), named here too: the launcher's
-# public names (scripts, the launch file and the tests import them from here).
-from cartpole_sim.runtime.node_table import (CONTROLLERS, FASTDDS_PROFILE, IMAGE_KINDS, SENSOR_IMAGES,  # noqa: F401
-                                             GraphError, GraphSpec, graph_env, graph_images, graph_node_names,
-                                             graph_topics, live_topics, node_commands)
+# public names (scripts and the tests import them from here; the launch file reads node_table).
+from cartpole_sim.runtime.node_table import CONTROLLERS, GraphError, GraphSpec, graph_env, node_commands  # noqa: F401
 
 # Every run's scratch files (the nodes' summaries and counters) live in WORK_ROOT/<pid>_<random>/,
 # removed when the run ends; a run whose launcher was SIGKILLed leaves its directory behind, and
