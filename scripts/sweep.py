@@ -20,7 +20,10 @@ The report (written after the run, or alone with --report-only) in OUT:
   fig2.png      mean reward and success rate against l0, per observation and controller.
 
 Backends: local (a process pool, --workers, default one cell per CPU) and ray (--backend ray;
---address auto joins a running Ray cluster, no address starts a local Ray instance).
+--address auto joins a running Ray cluster, no address starts a local Ray instance). On Ray the
+nodes need not share the driver's disk: each cell's bag travels back to BAGS, a node whose code
+or shipped files differ from the driver's refuses its cells, a failing cell is retried twice and
+then written to STORE/failed.jsonl (exit 1 after the other cells); docs/cluster.md.
 
 The plant is the point mass; --pole-models uniform_rod (or both) runs the rod cells (their
 shipped controllers and policies end in _rod; cells and trends are reported per plant).
@@ -96,7 +99,7 @@ def main(argv=None) -> int:
         ap.error("--address needs --backend ray")
     if a.fresh and a.report_only:
         ap.error("--fresh and --report-only exclude each other")
-    from cartpole_sim.experiments.sweep import SweepOptions, grid
+    from cartpole_sim.experiments.sweep import SweepFailed, SweepOptions, grid
     from cartpole_sim.experiments.sweep_report import missing_models, run_and_report
 
     cells = grid(a.fixations, a.sensors, a.controllers, a.seeds, a.episodes, a.pole_models, a.sac_recipe)
@@ -114,6 +117,9 @@ def main(argv=None) -> int:
     except FileNotFoundError as e:
         print(f"sweep: {e}", file=sys.stderr)
         return 2
+    except SweepFailed as e:
+        print(f"sweep: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"\nsweep: interrupted; finished cells are in {store}/cells.jsonl, rerun to resume", file=sys.stderr)
         return 130

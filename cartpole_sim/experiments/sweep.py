@@ -9,8 +9,10 @@ interrupted sweep loses no finished cell and a rerun resumes with the cells that
 Each record carries its ``provenance`` (``provenance``: a hash of the package's code and of
 every shipped file the cell's graph loads); a rerun skips a cell only if a record of the same
 provenance is stored, so a changed controller, model or code runs the cell again.
-Backends: ``local`` (a process pool) and ``ray`` (one Ray task per cell); both call
-``run_cell``, so each node of a Ray cluster takes its cells' domains from its own host's locks.
+Backends: ``local`` (a process pool) and ``ray`` (one Ray task per cell, ray_backend.py: the
+nodes share nothing with the driver but the network; bags travel back, provenance is checked on
+the node); both call ``run_cell``, so each node takes its cells' domains from its own host's
+locks. A cell asks for ``cell_resources`` (the ray backend's scheduling, and the summary).
 
 A cell whose nodes dropped any message of another run (run_graph's
 ``foreign_total``; none is ever applied, but its timing was shared) is invalid: run_cell runs it
@@ -35,7 +37,7 @@ from itertools import product
 
 from cartpole_sim.bags.reader import BagReader
 from cartpole_sim.cells import DEFAULT_POLE_MODEL, SAC_RECIPES, cell_name
-from cartpole_sim.result_store import ResultStore, file_digest, source_digest
+from cartpole_sim.result_store import REPO_ROOT, ResultStore, file_digest, source_digest
 from cartpole_sim.plant.episode import score
 from cartpole_sim.runtime.domains import POOL
 from cartpole_sim.runtime.graph import GraphSpec, run_graph
@@ -88,15 +90,36 @@ def grid(fixations, sensors, controllers, seeds, episodes: int,
             for pm, f, s, c, seed in product(pole_models, fixations, sensors, controllers, seeds)]
 
 
-# Every package directory of .py files the graph runs (source_digest does not descend).
-_SOURCES = ("cartpole_sim", "cartpole_sim/bags", "cartpole_sim/experiments", "cartpole_perception", "cartpole_control",
-            "cartpole_control/sysid")
+PACKAGES = ("cartpole_sim", "cartpole_perception", "cartpole_control")
+
+
+def package_dirs(root: str = REPO_ROOT) -> list[str]:
+    """Every directory of the packages that holds .py files, relative to `root` (source_digest
+    does not descend, so each subpackage is named)."""
+    out = []
+    for pkg in PACKAGES:
+        for base, dirs, files in os.walk(os.path.join(root, pkg)):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            if any(f.endswith(".py") for f in files):
+                out.append(os.path.relpath(base, root))
+    return sorted(out)
 
 
 def code_version() -> str:
-    """The digest of the package's code (result_store.source_digest: docstrings and comments do
-    not count): what ran a cell."""
-    return source_digest(_SOURCES)
+    """The digest of the packages' code (result_store.source_digest: docstrings and comments do
+    not count), every subpackage included: what ran a cell."""
+    return source_digest(package_dirs())
+
+
+# CPUs a cell's graph keeps busy (its sim, perception, controller and recorder processes take
+# turns in lockstep; an image cell adds the renderer and the CNN's thread), what the ray backend
+# asks Ray for. The CNN runs on CPU (perception_node torch_threads 1): no GPU is asked for.
+CELL_CPUS = {"true": 1.0, "image": 2.0}
+
+
+def cell_resources(cell: Cell) -> dict[str, float]:
+    """The Ray resources of one cell: {"num_cpus": ..., "num_gpus": 0}."""
+    return {"num_cpus": CELL_CPUS["true" if cell.sensor == "true" else "image"], "num_gpus": 0.0}
 
 
 def cell_inputs(cell: Cell) -> dict[str, str]:
@@ -155,7 +178,7 @@ def until_valid(run, attempts: int = MAX_ATTEMPTS) -> tuple[dict, list[dict]]:
 
 def run_cell(cell: Cell, bag_root: str, domain_id: int | None = None, bag_images: bool = False,
              timeout_s: float | None = None, progress_path: str | None = None,
-             cell_provenance: dict | None = None) -> dict:
+             cell_provenance: dict | None = None, log=None) -> dict:
     """Run one cell through the graph, record it, and score it from its bag.
 
     The graph runs on `domain_id`, or (None) on a free one. The bag goes to BAG_ROOT/<cell.key>/
@@ -163,7 +186,7 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int | None = None, bag_images
     with bag_images (a 100-episode image cell is several hundred MB; the images are
     reproducible from the recorded states and seed). A run whose nodes heard another run's
     messages is run again (until_valid). Raises RuntimeError if the bag's episodes disagree
-    with the sim's own count.
+    with the sim's own count. `log`: a file the nodes' output goes to (run_graph; None: nowhere).
     """
     bag = os.path.join(bag_root, cell.key)
     spec = GraphSpec(controller=cell.controller, sensor=cell.sensor, fixation=cell.fixation,
@@ -176,7 +199,7 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int | None = None, bag_images
         if os.path.exists(bag):
             shutil.rmtree(bag)
         os.makedirs(os.path.dirname(bag), exist_ok=True)
-        return run_graph(spec, timeout_s=timeout_s)
+        return run_graph(spec, timeout_s=timeout_s, log=log)
 
     t0 = time.monotonic()
     summary, invalid = until_valid(run)
@@ -235,16 +258,27 @@ class SweepOptions:
     timeout_s: float | None = None
 
 
+class SweepFailed(RuntimeError):
+    """Cells of a sweep failed after their retries (ray backend); the others are stored."""
+
+
+def failed_store(directory: str) -> ResultStore:
+    """DIR/failed.jsonl: the newest failure of each cell that failed after its retries (ray)."""
+    return ResultStore(os.path.join(directory, "failed.jsonl"))
+
+
 def run_sweep(cells: list[Cell], out_dir: str, options: SweepOptions = SweepOptions(),
               on_result=None, on_progress=None, bag_root: str | None = None) -> list[dict]:
     """Run the cells without a record of their current provenance in OUT/cells.jsonl, as
     `options` say; return every cell's record (the newest stored), in grid order.
 
-    Bags go to bag_root/<cell>/ (default OUT/bags).
+    Bags go to bag_root/<cell>/ (default OUT/bags), on the ray backend too (they travel back).
 
     on_result(record) is called as each cell finishes (after it is stored); on_progress(steps)
-    with the steps of the running cells, about once a second. A failing cell raises after the
-    finished ones are stored.
+    with the steps of the running cells, about once a second. Local backend: a failing cell
+    raises after the finished ones are stored. Ray backend: a cell that still fails after its
+    retries is written to OUT/failed.jsonl with its error, the other cells go on, and
+    SweepFailed is raised at the end.
     """
     backend, workers, address = options.backend, options.workers, options.address
     bag_images, timeout_s = options.bag_images, options.timeout_s
@@ -260,8 +294,6 @@ def run_sweep(cells: list[Cell], out_dir: str, options: SweepOptions = SweepOpti
         raise ValueError(f"{workers} parallel cells need more ROS_DOMAIN_IDs than the {len(POOL)} "
                          f"of {POOL.start}..{POOL.stop - 1}; use at most {len(POOL)} workers")
     bag_root = os.path.abspath(bag_root or os.path.join(out_dir, "bags"))
-    # domain None: each cell's graph takes a free id when it starts (domains.py)
-    args = [(c, bag_root, None, bag_images, timeout_s, _progress_file(c), current[c.key]) for _, c in todo]
     for _, c in todo:
         done.pop(c.key, None)  # a record of other code or inputs is replaced, not returned
 
@@ -271,19 +303,36 @@ def run_sweep(cells: list[Cell], out_dir: str, options: SweepOptions = SweepOpti
         if on_result:
             on_result(rec)
 
-    def progress():
+    failures = []
+
+    def failed(cell, error):
+        failures.append(cell.key)
+        failed_store(out_dir).put({"key": cell.key, "cell": asdict(cell), "error": error,
+                                   "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+
+    def running(steps):
         if on_progress:
             # finished cells are counted by the caller's on_result: only the running ones here
-            on_progress(sum(read_progress(a[5]) for a in args if a[0].key not in done))
+            on_progress(steps)
 
-    if todo:
-        if backend == "local":
-            _run_local(args, workers, finished, progress)
-        else:
-            _run_ray(args, address, finished, progress)
-    for a in args:
-        if os.path.exists(a[5]):
-            os.remove(a[5])
+    if todo and backend == "local":
+        # domain None: each cell's graph takes a free id when it starts (domains.py)
+        args = [(c, bag_root, None, bag_images, timeout_s, _progress_file(c), current[c.key]) for _, c in todo]
+        try:
+            _run_local(args, workers, finished,
+                       lambda: running(sum(read_progress(a[5]) for a in args if a[0].key not in done)))
+        finally:
+            for a in args:
+                if os.path.exists(a[5]):
+                    os.remove(a[5])
+    elif todo:
+        from cartpole_sim.experiments.ray_backend import run_ray
+
+        run_ray([(c, current[c.key]) for _, c in todo], bag_root, address, bag_images, timeout_s,
+                finished, failed, running)
+    if failures:
+        raise SweepFailed(f"{len(failures)} cell(s) failed after their retries: {', '.join(failures)}; "
+                          f"errors in {failed_store(out_dir).path}")
     return [done[c.key] for c in cells if c.key in done]
 
 
@@ -300,28 +349,3 @@ def _run_local(args, workers, finished, progress) -> None:
             for fut in pending:
                 fut.cancel()
             raise
-
-
-def _run_ray(args, address, finished, progress) -> None:
-    import ray
-
-    started_here = not ray.is_initialized()
-    if started_here:
-        # address "auto" joins a running cluster; None starts a local Ray instance
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    try:
-        # each cell's graph is its own processes; one CPU per cell task
-        remote = ray.remote(num_cpus=1)(run_cell)
-        pending = [remote.remote(*a) for a in args]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1, timeout=1.0)
-            for ref in ready:
-                finished(ray.get(ref))
-            progress()
-    except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        raise
-    finally:
-        if started_here:
-            ray.shutdown()

@@ -245,7 +245,10 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, options=Non
 
     from tqdm import tqdm
 
-    from cartpole_sim.experiments.sweep import SweepOptions, code_version, provenance, run_sweep, sweep_store
+    from collections import Counter
+
+    from cartpole_sim.experiments.sweep import (SweepOptions, cell_resources, code_version, provenance, run_sweep,
+                                                sweep_store)
 
     options = options or SweepOptions()
     if fresh and report_only:
@@ -265,11 +268,16 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, options=Non
         bar_cells = tqdm(total=len(cells), desc="cells", unit="cell", position=0)
         bar_steps = tqdm(desc="steps", unit="step", position=1)
         finished_steps = [0]
+        per_node = Counter()  # cells done by each Ray node (records of the ray backend name it)
 
         def on_result(rec):
             finished_steps[0] += rec["steps"]
             bar_cells.update(1)
-            bar_cells.set_postfix_str(f"{rec['key']}: {rec['mean_reward']:.1f}")
+            nodes = ""
+            if rec.get("node"):
+                per_node[rec["node"]] += 1
+                nodes = " | " + ", ".join(f"{n}: {k}" for n, k in sorted(per_node.items()))
+            bar_cells.set_postfix_str(f"{rec['key']}: {rec['mean_reward']:.1f}{nodes}")
 
         def on_progress(running_steps):
             bar_steps.n = finished_steps[0] + running_steps
@@ -287,7 +295,8 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, options=Non
     meta = {"command": command, "episodes": cells[0].episodes if cells else 0,
             "seeds": sorted({c.seed for c in cells}), "backend": options.backend, "wall_s": time.monotonic() - t0,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
-            "store": display_path(store.path)}
+            "store": display_path(store.path),
+            "cell_resources": {c.key: cell_resources(c) for c in cells}}
     previous = os.path.join(out_dir, "summary.json")
     if report_only and os.path.exists(previous):
         with open(previous) as f:
