@@ -1,0 +1,75 @@
+"""SAC's local linear controller and the loop figures (issue 34): the autograd Jacobian against
+finite differences, the state-space realization against the recursion it stands for, the
+margins on a loop solved by hand, and the Theorem 1 bound under every stable shipped loop."""
+import math
+
+import control
+import numpy as np
+import pytest
+
+from cartpole_control.sac.linearization import as_state_space, finite_difference_gains, local_controller
+from cartpole_control.sac.policy import SacController, policy_path
+from cartpole_control.synthesis.loop_figures import delay_margin, gain_margins, loop_figures
+
+
+@pytest.fixture(scope="module")
+def sac_true_1():
+    return SacController.load(policy_path("true", 1.0))
+
+
+def test_the_autograd_jacobian_matches_central_differences(sac_true_1):
+    lin = local_controller(sac_true_1)
+    g, f = finite_difference_gains(sac_true_1)
+    assert lin.g.shape == (200,) and lin.f.shape == (10,)  # the shipped true-z policy reads z+u10
+    assert np.max(np.abs(g - lin.g)) < 1e-3 * np.max(np.abs(lin.g))
+    assert np.max(np.abs(f - lin.f)) < 1e-2 * np.max(np.abs(lin.f))
+    with sac_true_1.torch.no_grad():  # u0 is the policy's own action at the equilibrium
+        sac_true_1.reset()
+        assert sac_true_1.act(0.0) == pytest.approx(lin.u0, abs=1e-5)
+
+
+def test_the_state_space_realizes_the_fir_with_force_feedback():
+    rng = np.random.default_rng(0)
+    g, f = rng.normal(size=7), 0.3 * rng.normal(size=3)
+    z = rng.normal(size=60)
+    u = np.zeros(60)
+    for k in range(60):
+        u[k] = sum(g[i] * z[k - i] for i in range(7) if k >= i) + sum(f[j - 1] * u[k - j] for j in (1, 2, 3) if k >= j)
+    y = control.forced_response(as_state_space(g, f, 0.02), U=z).outputs
+    assert np.allclose(y, u, atol=1e-10)
+    static = as_state_space([2.5], [], 0.02)  # H = 1, no forces: a static gain
+    assert static.nstates == 0 and float(np.asarray(static.D)[0, 0]) == 2.5
+
+
+def test_margins_of_a_loop_solved_by_hand():
+    # x+ = 1.2 x + u, z = x, u = k z with k = -0.5: the pole 1.2 + s k is stable for s in (0.4, 4.4)
+    plant = control.ss(1.2, 1.0, 1.0, 0.0, 0.02)
+    K = control.ss([], [], [], -0.5, 0.02)
+    down, up = gain_margins(plant, K, tol_db=0.01)
+    assert down == pytest.approx(-20 * math.log10(0.4), abs=0.02)
+    assert up == pytest.approx(20 * math.log10(4.4), abs=0.02)
+    # d periods of delay: x+ = 1.2 x - 0.5 x_(k-d), the roots of q^(d+1) - 1.2 q^d + 0.5: of modulus
+    # 0.71 (d = 1) and at most 0.97 (d = 2): stable; d = 3 has a pair of modulus 1.06: unstable
+    assert delay_margin(plant, K) == 2
+    fig = loop_figures(plant, K)
+    assert fig["stable"] and fig["delay_margin_periods"] == 2
+    # T = P K / (1 - P K) = -0.5 / (q - 0.7): its peak is at q = 1, 0.5 / 0.3; S = 1 + T =
+    # (q - 1.2) / (q - 0.7) peaks at q = -1, 2.2 / 1.7
+    assert fig["t_inf"] == pytest.approx(0.5 / 0.3, rel=1e-3)
+    assert fig["s_inf"] == pytest.approx(2.2 / 1.7, rel=1e-3)
+    unstable = loop_figures(plant, control.ss([], [], [], -3.0, 0.02))
+    assert not unstable["stable"] and math.isinf(unstable["t_inf"]) and unstable["delay_margin_periods"] == -1
+
+
+def test_no_stable_shipped_loop_beats_the_bound():
+    from cartpole_control.studies.local_loops import loop_rows
+
+    rows = loop_rows([("true", 1.0, "point_mass"), ("true", 0.8, "point_mass")])
+    assert {r["controller"] for r in rows} == {"sac", "hinf"}
+    for r in rows:
+        if r["stable"]:
+            assert r["t_inf"] >= r["bound"] * (1 - 1e-3), r
+        else:
+            assert r["unstable_modes"] >= 1 and r["largest_eig"] > 1.0
+    hinf = [r for r in rows if r["controller"] == "hinf"]
+    assert all(r["stable"] for r in hinf)  # the shipped true-z H-infinity loops are stable
