@@ -13,7 +13,11 @@ Measures, in one run on one machine (issue 8; cartpole_sim/experiments/bench.py)
       achieved rate, missed periods, late commands, frame-to-force latency p50 / p99 / max (the
       sim measures from the frame's stamp to the arrival of the force that answers it);
   (e) peak resident memory of every process, and its growth from the end of warm-up (10% of
-      the wall time) to the end (95% of it) over a --memory-steps lockstep run.
+      the wall time) to the end (95% of it) over a --memory-steps lockstep run;
+  (f) the transport floor: one DDS hop of each message kind a step carries (point, wrench,
+      joint states, depth and RGB images), --hop-trips round trips between two bare processes
+      with the graph's executor, QoS and environment; each cell's transport per step is reported
+      against its three-hop floor from the same run.
 Each graph cell of (a) is also profiled from the sim's clocks: ms per step in resets, in the
 frame -> force path (perception, controller, three DDS hops) and on the sim's side, each split
 into compute (the floor of (c)) and what the graph adds; the report names the largest addition.
@@ -24,8 +28,9 @@ Controllers: H-infinity is the cell's shipped default (cartpole_control/synthesi
 is the shipped policy where one exists, else an untrained policy of the deployed shape (its
 cost per step does not depend on its weights; the report says which). Writes OUT/bench.json
 and OUT/bench.md; with --json the last stdout line is a JSON object with graph_steps_per_s and
-inprocess_steps_per_s (each {sensor: {controller: value}}), realtime_missed, latency_ms_p99
-and memory_growth_percent.
+inprocess_steps_per_s (each {sensor: {controller: value}}), realtime_missed, latency_ms_p99,
+memory_growth_percent, hop_floor_ms ({kind: ms}) and transport_ms_per_step ({sensor:
+{controller: ms}}).
 
 Example:
   python scripts/bench.py --json
@@ -53,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="controllers of the cells of (a) and (b) (default: both)")
     ap.add_argument("--episodes", type=int, default=20, help="episodes per cell, graph and in-process")
     ap.add_argument("--stage-calls", type=int, default=500, help="calls per stage timing")
+    ap.add_argument("--hop-trips", type=int, default=2000, help="round trips per message kind of the transport floor (f)")
     ap.add_argument("--realtime-steps", type=int, default=10_000, help="0 skips (d)")
     ap.add_argument("--realtime-sensor", choices=SENSORS, default="depth",
                     help="the observation of the realtime run (d) (default: depth)")
@@ -67,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="where bench.json and bench.md go (default: reports/bench)")
     ap.add_argument("--json", action="store_true",
                     help="end with one JSON line: graph_steps_per_s, inprocess_steps_per_s, realtime_missed, "
-                         "latency_ms_p99 and memory_growth_percent")
+                         "latency_ms_p99, memory_growth_percent, hop_floor_ms and transport_ms_per_step")
     return ap
 
 
@@ -78,7 +84,7 @@ def main(argv=None) -> int:
 
     try:
         spec = BenchSpec(fixation_m=a.fixation, sensors=a.sensors, controllers=a.controllers, episodes=a.episodes,
-                         stage_calls=a.stage_calls, realtime_steps=a.realtime_steps,
+                         stage_calls=a.stage_calls, hop_trips=a.hop_trips, realtime_steps=a.realtime_steps,
                          realtime_sensor=a.realtime_sensor, memory_steps=a.memory_steps,
                          memory_sensor=a.memory_sensor, seed=a.seed, domain_id=a.domain_id)
     except ValueError as e:

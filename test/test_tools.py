@@ -12,7 +12,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 # ---- the loop benchmark ------------------------------------------------------------------------
-def _bench_result(realtime: bool = True, memory: bool = True) -> dict:
+def _bench_result(realtime: bool = True, memory: bool = True, hops: bool = True) -> dict:
     from cartpole_sim.experiments.stage_floor import floor_by_sensor
 
     stages = {"physics_step": 0.1, "render": 0.4, "cnn_depth": 0.5, "cnn_rgb": 2.0,
@@ -24,6 +24,9 @@ def _bench_result(realtime: bool = True, memory: bool = True) -> dict:
                                     "profile_ms": profile}},
            "inprocess": {"depth/hinf": {"steps": 1000, "steps_per_s": 500.0, "mean_reward": 480.0}}}
     res["floor"] = {k: v for k, v in floor_by_sensor(stages).items() if k in res["graph"]}
+    if hops:
+        res["hop_floor_ms"] = {"point": 0.1, "wrench": 0.15, "joint_states": 0.2, "depth": 0.25, "rgb": 0.3}
+        res["graph"]["depth/hinf"].update({"transport_ms_per_step": 1.4, "transport_floor_ms": 0.5})
     if realtime:
         res["realtime"] = {"sensor": "depth", "steps": 2000, "compute_ms": 1.0, "achieved_hz": 49.9,
                            "missed_periods": 3, "late_commands": 1,
@@ -50,8 +53,11 @@ def test_bench_markdown_has_every_section_and_the_figures_of_a_cell():
     assert "| depth | hinf | 4.00 | 1.10 | 1.40 | 1.00 | 0.50 | transport_and_executors (35%) |" in md
     assert "missed periods 3, late commands 1" in md and "p99 4.25" in md
     assert "| perception | 300 | 280 | 287 | +2.50 |" in md
-    bare = markdown(_bench_result(realtime=False, memory=False))
-    assert "Realtime" not in bare and "Memory" not in bare and bare.count("| depth | hinf |") == 2
+    # transport 1.4 ms a step against a three-hop floor of 0.5 ms
+    assert "| depth | hinf | 1.40 | 0.50 | 2.80 |" in md and "depth 0.250" in md
+    bare = markdown(_bench_result(realtime=False, memory=False, hops=False))
+    assert "Realtime" not in bare and "Memory" not in bare and "Transport against" not in bare
+    assert bare.count("| depth | hinf |") == 2
 
 
 def test_bench_json_summary_takes_the_largest_growth_and_none_for_what_did_not_run():
@@ -59,7 +65,9 @@ def test_bench_json_summary_takes_the_largest_growth_and_none_for_what_did_not_r
 
     s = json_summary(_bench_result(), ["depth"], ["hinf"])
     assert s == {"graph_steps_per_s": {"depth": {"hinf": 250.0}}, "inprocess_steps_per_s": {"depth": {"hinf": 500.0}},
-                 "realtime_missed": 3, "latency_ms_p99": 4.25, "memory_growth_percent": 2.5}
+                 "realtime_missed": 3, "latency_ms_p99": 4.25, "memory_growth_percent": 2.5,
+                 "hop_floor_ms": {"point": 0.1, "wrench": 0.15, "joint_states": 0.2, "depth": 0.25, "rgb": 0.3},
+                 "transport_ms_per_step": {"depth": {"hinf": 1.4}}}
     bare = json_summary(_bench_result(realtime=False, memory=False), ["depth"], ["hinf"])
     assert bare["realtime_missed"] is None and bare["latency_ms_p99"] is None
     assert bare["memory_growth_percent"] is None

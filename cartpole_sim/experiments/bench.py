@@ -9,7 +9,11 @@ One run on one machine (issue 8), for a ``BenchSpec``:
   (d) realtime mode (``realtime_run``): achieved rate, missed periods, late commands,
       frame-to-force latency;
   (e) peak resident memory of every process and its growth (``memory_run``,
-      cartpole_sim/runtime/proc_memory.py).
+      cartpole_sim/runtime/proc_memory.py);
+  (f) the transport floor: one DDS hop of each message kind a step carries, between two bare
+      processes with the graph's executor, QoS and environment (hop_floor.py), so each cell's
+      transport per step (frame -> force beyond compute) stands beside the three-hop floor
+      measured in the same run.
 (d) and (e) size their episode counts from (a)'s mean episode length, 1.3x over.
 ``run`` measures, writes OUT/bench.json and OUT/bench.md (cartpole_sim/experiments/bench_report.py) and
 optionally prints the JSON summary line; scripts/bench.py is its command line.
@@ -36,8 +40,10 @@ from cartpole_sim.experiments.bench_report import json_summary, markdown
 from cartpole_sim.cells import CONTROLLERS, SENSORS
 from cartpole_sim.runtime.graph import GraphSpec, run_graph
 from cartpole_sim.runtime.proc_memory import MemorySampler
+from cartpole_sim.experiments.hop_floor import cell_floor
+from cartpole_sim.experiments.hop_floor import measure as measure_hops
 from cartpole_sim.experiments.stage_floor import floor_by_sensor, stage_floor
-from cartpole_sim.runtime.step_profile import step_profile
+from cartpole_sim.runtime.step_profile import split_profile, step_profile
 
 EPISODE_MARGIN = 1.3  # (d) and (e) run this many times the steps asked, by (a)'s mean episode
 FALLBACK_EPISODE_STEPS = 100.0  # the episode length assumed when (a) did not run the cell
@@ -52,6 +58,7 @@ class BenchSpec:
     controllers: list[str] = field(default_factory=lambda: list(CONTROLLERS))
     episodes: int = 20  # per cell, graph and in-process
     stage_calls: int = 500  # calls per stage timing
+    hop_trips: int = 2000  # round trips per message kind of the transport floor
     realtime_steps: int = 10_000  # 0 skips (d)
     realtime_sensor: str = "depth"
     memory_steps: int = 100_000  # 0 skips (e)
@@ -60,8 +67,10 @@ class BenchSpec:
     domain_id: int | None = None  # None: a free one for each graph (domains.py)
 
     def __post_init__(self) -> None:
-        if self.episodes < 1 or self.stage_calls < 10 or self.realtime_steps < 0 or self.memory_steps < 0:
-            raise ValueError("--episodes >= 1, --stage-calls >= 10, --realtime-steps and --memory-steps >= 0")
+        if (self.episodes < 1 or self.stage_calls < 10 or self.hop_trips < 10 or self.realtime_steps < 0
+                or self.memory_steps < 0):
+            raise ValueError("--episodes >= 1, --stage-calls >= 10, --hop-trips >= 10, --realtime-steps and "
+                             "--memory-steps >= 0")
 
 
 def sac_policy(sensor: str, fixation_m: float, tmpdir: str) -> tuple[str, bool]:
@@ -178,6 +187,12 @@ def measure(spec: BenchSpec) -> dict:
         print("bench: stage floor ...", file=sys.stderr)
         res["stages"] = stage_floor(l0, sac_path, spec.stage_calls)
         res["floor"] = {k: v for k, v in floor_by_sensor(res["stages"]).items() if k in res["graph"]}
+        print("bench: transport floor ...", file=sys.stderr)
+        res["hop_floor_ms"] = measure_hops(trips=spec.hop_trips)
+        for key, g in res["graph"].items():
+            sensor, name = key.split("/")
+            g["transport_ms_per_step"] = split_profile(g["profile_ms"], res["stages"], sensor, name)["transport_and_executors"]
+            g["transport_floor_ms"] = cell_floor(res["hop_floor_ms"], sensor)
         if spec.realtime_steps:
             res["realtime"] = realtime_run(spec, res["graph"], res["stages"])
         if spec.memory_steps:

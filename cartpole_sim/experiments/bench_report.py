@@ -37,6 +37,21 @@ def _profile(res: dict) -> list[str]:
     return lines
 
 
+def _transport(res: dict) -> list[str]:
+    hops = res["hop_floor_ms"]
+    lines = ["Transport against its floor, measured in this run: one DDS hop between two bare processes with the "
+             "graph's executor, QoS and environment (cartpole_sim/experiments/hop_floor.py), median ms: "
+             + ", ".join(f"{k} {v:.3f}" for k, v in hops.items())
+             + ". A step's floor is three hops (the sim's output, the fixation, the force).", "",
+             "| sensor | controller | transport + executors, ms/step | three-hop floor, ms | transport / floor |",
+             "|---|---|---|---|---|"]
+    for key, g in res["graph"].items():
+        sensor, name = key.split("/")
+        lines.append(f"| {sensor} | {name} | {g['transport_ms_per_step']:.2f} | {g['transport_floor_ms']:.2f} | "
+                     f"{g['transport_ms_per_step'] / g['transport_floor_ms']:.2f} |")
+    return lines
+
+
 def _realtime(rt: dict) -> str:
     lat = rt["latency_ms"] or {}
     lag = rt["summary"]["step_lag_ms"]
@@ -65,6 +80,8 @@ def markdown(res: dict) -> str:
     lines += _throughput(res)
     lines += ["", "Per-stage floor, median ms per call: " + ", ".join(f"{k} {v:.3f}" for k, v in res["stages"].items()) + "."]
     lines += [""] + _profile(res)
+    if res.get("hop_floor_ms"):
+        lines += [""] + _transport(res)
     if res.get("realtime"):
         lines += ["", _realtime(res["realtime"])]
     if res.get("memory"):
@@ -74,8 +91,9 @@ def markdown(res: dict) -> str:
 
 def json_summary(res: dict, sensors: list[str], controllers: list[str]) -> dict:
     """The --json line: graph_steps_per_s and inprocess_steps_per_s ({sensor: {controller:
-    steps/s}}), realtime_missed, latency_ms_p99 [ms] and memory_growth_percent (the largest of
-    any process); None for what was not run."""
+    steps/s}}), realtime_missed, latency_ms_p99 [ms], memory_growth_percent (the largest of
+    any process), hop_floor_ms ({message kind: ms}) and transport_ms_per_step ({sensor:
+    {controller: ms}}); None for what was not run."""
     def by(kind: str) -> dict:
         return {s: {c: res[kind][f"{s}/{c}"]["steps_per_s"] for c in controllers} for s in sensors}
 
@@ -83,4 +101,7 @@ def json_summary(res: dict, sensors: list[str], controllers: list[str]) -> dict:
     return {"graph_steps_per_s": by("graph"), "inprocess_steps_per_s": by("inprocess"),
             "realtime_missed": res.get("realtime", {}).get("missed_periods"),
             "latency_ms_p99": (res.get("realtime", {}).get("latency_ms") or {}).get("p99"),
-            "memory_growth_percent": max((m["growth_percent"] for m in mem.values()), default=None)}
+            "memory_growth_percent": max((m["growth_percent"] for m in mem.values()), default=None),
+            "hop_floor_ms": res.get("hop_floor_ms"),
+            "transport_ms_per_step": {s: {c: res["graph"][f"{s}/{c}"].get("transport_ms_per_step") for c in controllers}
+                                      for s in sensors}}
