@@ -1,7 +1,9 @@
 """The perception map without ROS: a frame (true state, depth or RGB image) -> z [m].
 
 One class for the perception node, the in-process evaluation (bisection of the stabilized
-angle) and the training envs, so what is evaluated is what the graph deploys.
+angle) and the training envs, so what is evaluated is what the graph deploys. torch (and the
+CNN module) is imported only by the image sensors: a true-z graph's perception node starts
+about 2 s sooner without it.
 """
 from __future__ import annotations
 
@@ -9,14 +11,9 @@ import os
 import time
 
 import numpy as np
-import torch
 
 from cartpole_sim.plant.camera import CameraConfig
-from cartpole_sim.cells import cell_name
-
-from cartpole_perception.cnn import MODALITIES, CnnSpec, FixationCNN, preprocess
-
-SENSORS = ("true",) + tuple(MODALITIES)
+from cartpole_sim.cells import SENSORS, cell_name
 MODEL_DIR = os.path.join(os.path.dirname(__file__), "models")
 
 
@@ -30,8 +27,13 @@ def train_command(sensor: str, fixation_m: float) -> str:
     return f"python scripts/train_perception.py --fixations {fixation_m:g} --modalities {sensor}"
 
 
-def load_model(sensor: str, fixation_m: float, path: str | None = None) -> FixationCNN:
-    """The trained CNN for (sensor, l0); FileNotFoundError naming the path and the command."""
+def load_model(sensor: str, fixation_m: float, path: str | None = None):
+    """The trained CNN (cnn.FixationCNN) for (sensor, l0); FileNotFoundError naming the path and
+    the command."""
+    import torch
+
+    from cartpole_perception.cnn import CnnSpec, FixationCNN
+
     path = path or model_path(sensor, fixation_m)
     if not os.path.exists(path):
         raise FileNotFoundError(
@@ -64,10 +66,15 @@ class FixationEstimator:
         if sensor not in SENSORS:
             raise ValueError(f"sensor must be one of {SENSORS}, got {sensor!r}")
         self.sensor, self.fixation_m, self.camera = sensor, float(fixation_m), camera
-        self.net = None if sensor == "true" else load_model(sensor, fixation_m, model_file)
-        if self.net is not None:
+        self.net = self.torch = None
+        if sensor != "true":
+            import torch
+
+            from cartpole_perception.cnn import preprocess
+
+            self.torch, self.preprocess = torch, preprocess
             # oneDNN's convolutions are faster on channels-last tensors at batch 1
-            self.net = self.net.to(memory_format=torch.channels_last)
+            self.net = load_model(sensor, fixation_m, model_file).to(memory_format=torch.channels_last)
         self.shape = (camera.height, camera.width) if sensor == "depth" else (camera.height, camera.width, 3)
         self.dtype = np.float32 if sensor == "depth" else np.uint8
         self.infer_s_total, self.inferences = 0.0, 0
@@ -83,8 +90,9 @@ class FixationEstimator:
         """z [m] from one depth [m] or RGB image (BadImage if it does not fit the model)."""
         image = self.check(image)
         t0 = time.perf_counter()
+        torch = self.torch
         with torch.inference_mode():
-            x = preprocess(image[None], self.sensor, self.net.spec, self.camera)
+            x = self.preprocess(image[None], self.sensor, self.net.spec, self.camera)
             x = x.contiguous(memory_format=torch.channels_last)
             z = float(self.net(x)[0])
         self.infer_s_total += time.perf_counter() - t0

@@ -24,7 +24,6 @@ import json
 import sys
 
 import numpy as np
-import torch
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -81,7 +80,10 @@ class PerceptionNode(Node):
         threads = int(self.get_parameter("torch_threads").value)
         if threads < 1:
             raise ValueError(f"parameter torch_threads must be >= 1, got {threads}")
-        torch.set_num_threads(threads)
+        if self.sensor != "true":
+            import torch  # here: a true-z node has no CNN and starts without torch
+
+            torch.set_num_threads(threads)
         self.estimator = FixationEstimator(self.sensor, self.fixation_m,
                                            model_file=self.get_parameter("model_path").value or None)
         self.stats = {"published": 0, "rejected_images": 0, "rejected_joint_states": 0}

@@ -165,3 +165,17 @@ def test_train_script_refuses_a_cuda_device_it_does_not_have_and_bad_arguments()
             continue
         p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and needle in p.stderr, (args, p.stderr[-500:])
+
+
+def test_a_true_z_perception_node_starts_without_torch_or_scipy():
+    """torch (about 2 s) and scipy.linalg (about 0.3 s) are imported only where used: a true-z
+    graph's nodes start without them (issue 33, start-up)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, cartpole_perception.perception_node, cartpole_control.nodes.hinf_node, "
+            "cartpole_sim.nodes.sim_node; from cartpole_perception.estimator import FixationEstimator; "
+            "FixationEstimator('true', 1.0); print(sorted(m for m in ('torch', 'scipy.linalg') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "[]"

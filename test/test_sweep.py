@@ -82,6 +82,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
             p.kill()
     first = store.load()
     assert len(first) == 1
+    assert 0 < next(iter(first.values()))["startup_s"] < 120  # launch to first frame [s]
     rc = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)
     assert rc.returncode == 0, rc.stderr[-2000:]
     with open(store.path) as f:

@@ -209,7 +209,7 @@ def run_cell(cell: Cell, bag_root: str, domain_id: int | None = None, bag_images
         raise RuntimeError(f"{cell.key}: the bag's episodes {rewards[:5]}... disagree with the sim's "
                            f"{sim_rewards[:5]}... ({len(rewards)} vs {len(sim_rewards)})")
     return {**asdict(cell), "key": cell.key, **score(rewards), "rewards": rewards,
-            "steps": summary["steps"], "steps_per_s": summary["steps_per_s"],
+            "steps": summary["steps"], "steps_per_s": summary["steps_per_s"], "startup_s": summary.get("startup_s"),
             "wall_s": time.monotonic() - t0, "domain_id": summary["domain_id"], "run_id": summary["run_id"],
             "valid": not summary["foreign_total"], "foreign_messages": summary["foreign_messages"],
             "invalid_attempts": invalid,

@@ -302,4 +302,7 @@ def run_and_report(cells, out_dir: str, bag_root: str, command: str, options=Non
         with open(previous) as f:
             meta = json.load(f)["meta"]  # the run's command, machine and wall time, not this rewrite
     meta["cells_of_other_code_or_inputs"] = stale
+    if not report_only:
+        # per cell, the graph's start-up [s]: launch to first frame (run_graph's startup_s)
+        meta["startup_s"] = {r["key"]: r.get("startup_s") for r in records}
     return {**report(out_dir, records, meta), "meta": meta}

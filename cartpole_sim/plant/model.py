@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.linalg import expm
 
 POLE_MODELS = ("point_mass", "uniform_rod")
 # tau [s]: the loop's period, 50 Hz (paper Sec. 3.1): one frame, one force. Its one home: every
@@ -100,6 +99,8 @@ def zoh_discretization(params: CartpoleParams = CartpoleParams(), period_s: floa
     This is the map the simulator realises: it integrates finely inside each control period
     while holding the force constant.
     """
+    from scipy.linalg import expm  # here: scipy.linalg costs every node 0.3 s of start-up
+
     A, B = continuous_linearization(params)
     tau = params.control_period_s if period_s is None else period_s
     n = A.shape[0]

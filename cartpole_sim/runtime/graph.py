@@ -257,4 +257,8 @@ def _run_on_domain(spec: GraphSpec, domain_id: int, run_id: str, lease: DomainLe
         if summary is None:
             raise GraphError("the sim exited without writing its summary")
         summary["launch_wall_s"] = time.monotonic() - t0
+        # start-up: from the first process's launch to the first frame (imports, model loads,
+        # discovery and the nodes' handshakes); None if no frame was ever sent
+        first = summary.get("first_frame_monotonic_s")
+        summary["startup_s"] = first - t0 if first else None
         return summary

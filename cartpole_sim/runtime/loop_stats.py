@@ -95,6 +95,9 @@ class LoopStats:
             out["latency_ms"] = percentiles_ms(self.latencies_s, with_mean=True)
         # wall time inside episodes; the rest of wall_s is spent in reset handshakes
         out["stepping_wall_s"] = self.stepping_wall_s
+        # the first frame on this host's monotonic clock (CLOCK_MONOTONIC: the same in every
+        # process), from which the launcher computes its start-up time
+        out["first_frame_monotonic_s"] = self.first_frame_s
         if run.mode == "realtime":
             out["achieved_rate_hz"] = total_steps / self.stepping_wall_s if self.stepping_wall_s else 0.0
             out["scheduler"] = scheduler_name()
