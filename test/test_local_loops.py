@@ -73,3 +73,14 @@ def test_no_stable_shipped_loop_beats_the_bound():
             assert r["unstable_modes"] >= 1 and r["largest_eig"] > 1.0
     hinf = [r for r in rows if r["controller"] == "hinf"]
     assert all(r["stable"] for r in hinf)  # the shipped true-z H-infinity loops are stable
+
+
+def test_the_sweep_table_shows_the_local_loop_on_sac_rows():
+    from cartpole_sim.experiments.sweep_report import aggregate, markdown
+
+    rec = {"fixation": 1.0, "sensor": "true", "controller": "sac", "pole_model": "point_mass", "seed": 0,
+           "rewards": [500, 480], "steps": 980, "steps_per_s": 490.0}
+    (cell,) = aggregate([rec])
+    assert cell["bound"] == pytest.approx(1.055, abs=1e-3) and cell["sac_local_T"] is None  # unstable (reports/limits)
+    md = markdown([cell], [], {"episodes": 2, "seeds": [0], "command": "x", "machine": "m", "wall_s": 1.0})
+    assert "| 1.06 / unstable (local loop) |" in md

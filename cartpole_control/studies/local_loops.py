@@ -68,6 +68,20 @@ class LinearizedSac(HinfController):
         return cls(K.A, K.B, K.C, K.D, ctrl.limit)
 
 
+def sac_local_loop(sensor: str, l0: float, pole_model: str = "point_mass", recipe: str = "shipped") -> dict:
+    """The Tab. 1 figures of a SAC cell's local loop: bound, stable and t_inf (None when the
+    loop is unstable), for the policy of `recipe` (sac.policy.policy_path)."""
+    from cartpole_control.synthesis.hinf_synthesis import hinf_norm, is_stable
+
+    params = CartpoleParams(pole_model=pole_model)
+    plant = discrete_plant(l0, params, "zoh")
+    lin = local_controller(SacController.load(policy_path(sensor, l0, pole_model, recipe)), params.control_period_s)
+    T = closed_loop(plant, lin.state_space())
+    stable = is_stable(T)
+    return {"bound": theorem1_bound(*poles_and_zeros(l0, params, "zoh")), "stable": stable,
+            "t_inf": hinf_norm(T) if stable else None}
+
+
 def loop_rows(cells=None) -> list[dict]:
     """One row per (cell, controller in sac, hinf): limits.json's "cells" entries (without the
     data-identified norm) plus u0_n (SAC's action at the equilibrium) and unstable_modes."""

@@ -48,8 +48,12 @@ def missing_models(cells) -> list[str]:
 
 def aggregate(records: list[dict]) -> list[dict]:
     """Pool the seeds of each (fixation, sensor, controller, pole model, SAC recipe, label); add
-    the shipped H-infinity controller's bound and norm. Records made before the rod existed name
-    no pole model (point mass), before the recipes no recipe (the shipped one)."""
+    the shipped H-infinity controller's bound and norm, and for a SAC cell the bound and the norm
+    of the policy's local loop (its linearization at the upright equilibrium closed with the
+    sim's linearization, studies/local_loops.py: ``sac_local_T``, None where that loop is
+    unstable). Records made before the rod existed name no pole model (point mass), before the
+    recipes no recipe (the shipped one)."""
+    from cartpole_control.studies.local_loops import sac_local_loop
     from cartpole_control.synthesis.hinf import controller_path
 
     groups: dict[tuple, list[dict]] = {}
@@ -76,6 +80,9 @@ def aggregate(records: list[dict]) -> list[dict]:
                 rec = json.load(fh)
             cell.update({"bound": rec["bound"], "hinf_T": rec["hinf_T"], "hinf_method": rec["method"],
                          "hinf_controller": os.path.relpath(path, ROOT)})
+        if c == "sac" and not label:
+            loop = sac_local_loop(s, f, pm, recipe)
+            cell.update({"bound": loop["bound"], "sac_local_T": loop["t_inf"]})
         if (f, s, c) in paper:
             cell["paper_mean_reward"], cell["paper_success_rate"] = paper[(f, s, c)]
         out.append(cell)
@@ -164,13 +171,20 @@ def markdown(cells: list[dict], checks: list[dict], meta: dict) -> str:
                                           order[x["sensor"]], series(x))):
         paper = (f"{x['paper_mean_reward']:.2f} | {x['paper_success_rate']:.2f}"
                  if "paper_mean_reward" in x else "- | -")
-        hinf = f"{x['bound']:.2f} / {x['hinf_T']:.2f}" if "bound" in x else ""
+        hinf = ""
+        if "hinf_T" in x:
+            hinf = f"{x['bound']:.2f} / {x['hinf_T']:.2f}"
+        elif "sac_local_T" in x:  # the policy's local loop (its linearization; studies/local_loops.py)
+            local = "unstable" if x["sac_local_T"] is None else f"{x['sac_local_T']:.2f}"
+            hinf = f"{x['bound']:.2f} / {local} (local loop)"
         sensor = x["sensor"] + ("" if x.get("pole_model", DEFAULT_POLE_MODEL) == DEFAULT_POLE_MODEL else ", rod")
         lines.append(f"| {x['fixation']:.1f} | {sensor} | {series(x)} | {x['mean_reward']:.2f} "
                      f"± {x['stderr']:.2f} | {x['success_rate']:.2f} | {x['p25']:.0f} / {x['p50']:.0f} / "
                      f"{x['p75']:.0f} | {paper} | {x['steps_per_s']:.0f} | {hinf} |")
     lines += ["", "± is the standard error of the mean. Paper: Tab. 1 (H-infinity entries there are "
-              "medians over 7 datasets; ours is the one shipped controller per cell).", "",
+              "medians over 7 datasets; ours is the one shipped controller per cell). Bound / ‖T‖∞: the "
+              "Theorem 1 bound and the controller's norm with the sim's linearization; on SAC rows the "
+              "norm of the policy's local loop (linearized at the upright equilibrium; reports/limits).", "",
               "## Trends (paper Sec. 5)", ""]
     for t in checks:
         state = "held" if t["held"] else "did not hold"
