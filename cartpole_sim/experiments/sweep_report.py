@@ -51,8 +51,9 @@ def aggregate(records: list[dict]) -> list[dict]:
     the shipped H-infinity controller's bound and norm, and for a SAC cell the bound and the norm
     of the policy's local loop (its linearization at the upright equilibrium closed with the
     sim's linearization, studies/local_loops.py: ``sac_local_T``, None where that loop is
-    unstable). Records made before the rod existed name no pole model (point mass), before the
+    unstable; left out when the policy is no longer there). Records made before the rod existed name no pole model (point mass), before the
     recipes no recipe (the shipped one)."""
+    from cartpole_control.sac.policy import policy_path
     from cartpole_control.studies.local_loops import sac_local_loop
     from cartpole_control.synthesis.hinf import controller_path
 
@@ -80,7 +81,7 @@ def aggregate(records: list[dict]) -> list[dict]:
                 rec = json.load(fh)
             cell.update({"bound": rec["bound"], "hinf_T": rec["hinf_T"], "hinf_method": rec["method"],
                          "hinf_controller": os.path.relpath(path, ROOT)})
-        if c == "sac" and not label:
+        if c == "sac" and not label and os.path.exists(policy_path(s, f, pm, recipe)):
             loop = sac_local_loop(s, f, pm, recipe)
             cell.update({"bound": loop["bound"], "sac_local_T": loop["t_inf"]})
         if (f, s, c) in paper:
