@@ -84,3 +84,35 @@ def test_the_sweep_table_shows_the_local_loop_on_sac_rows():
     assert cell["bound"] == pytest.approx(1.055, abs=1e-3) and cell["sac_local_T"] is None  # unstable (reports/limits)
     md = markdown([cell], [], {"episodes": 2, "seeds": [0], "command": "x", "machine": "m", "wall_s": 1.0})
     assert "| 1.06 / unstable (local loop) |" in md
+
+
+def test_a_probed_loop_gives_back_its_complementary_sensitivity():
+    """The data check's arithmetic on a loop known exactly: x+ = 1.2 x + u, z = x, u = -0.5 z + r,
+    so T = -0.5 / (q - 0.7) with ||T||inf 0.5 / 0.3; with measurement noise on z the fit still
+    finds it within a few percent."""
+    from cartpole_control.sysid.closed_loop import fir_hinf, fit_fir
+    from cartpole_control.sysid.excitation import ProbedController, probe_sequence
+
+    class Gain:
+        def reset(self):
+            pass
+
+        def act(self, z):
+            return -0.5 * z
+
+    rng = np.random.default_rng(1)
+    ctrl = ProbedController(Gain(), amplitude_n=0.5, seed=3)
+    probes, outs = [], []
+    for episode in range(1, 21):
+        ctrl.reset()
+        x, us = rng.normal(scale=0.05), []
+        for _ in range(300):
+            u = ctrl.act(x + 1e-3 * rng.normal())
+            us.append(u)
+            x = 1.2 * x + u
+        r = probe_sequence(3, episode, 300, 0.5)
+        probes.append(r)
+        outs.append(np.array(us) - r)
+    h = fit_fir(probes, outs, taps=60, skip=0)
+    assert fir_hinf(h) == pytest.approx(0.5 / 0.3, rel=0.05)
+    assert h[0] == pytest.approx(0.0, abs=0.02) and h[1] == pytest.approx(-0.5, abs=0.02)  # T = -0.5 q^-1 + ...

@@ -7,6 +7,9 @@ ground-truth joint states (/cartpole/joint_states, the oracle), and publishes ea
 controller's side of the reset protocol described in cartpole_sim/runtime/protocol.py. With the
 ``run_id`` parameter (run_graph sets it) it acts only on messages of its run and stamps its
 own with the run (cartpole_sim/runtime/run_identity.py); the others are counted in ``foreign``.
+With ``probe_amplitude`` a [N] > 0 every force gets a probe r ~ U[-a, a] added, one stream per
+episode seeded by (``probe_seed``, episode number): sysid/excitation.py's ProbedController, from
+whose bag the closed loop is identified (sysid/closed_loop.py).
 """
 from __future__ import annotations
 
@@ -24,6 +27,8 @@ from cartpole_sim.plant.model import CartpoleParams
 from cartpole_sim.runtime.process import run_node
 from cartpole_sim.runtime.run_identity import RunIdentity
 
+from cartpole_control.sysid.excitation import ProbedController
+
 INPUTS = ("fixation", "joint_states")
 # In lockstep the next frame is the last answered + 1 period; in realtime frames may be missed
 # (a late answer, a lost message), so a measurement up to this many periods ahead is accepted.
@@ -38,12 +43,20 @@ class ControllerNode(Node):
         self.declare_parameter("stats_path", "")
         self.declare_parameter("control_period_s", CartpoleParams().control_period_s)
         self.declare_parameter("run_id", "")
+        self.declare_parameter("probe_amplitude", 0.0)  # [N]; > 0 adds the probe of sysid/excitation.py
+        self.declare_parameter("probe_seed", 0)
         self.identity = RunIdentity(self.get_parameter("run_id").value)
         self.frame_id = self.identity.frame()
         self.tau_ns = int(round(self.get_parameter("control_period_s").value * 1e9))
         if self.tau_ns <= 0:
             raise ValueError("parameter control_period_s must be > 0")
         self.controller = make_controller(self)
+        probe = float(self.get_parameter("probe_amplitude").value)
+        if probe < 0:
+            raise ValueError(f"parameter probe_amplitude must be >= 0, got {probe}")
+        if probe > 0:
+            # a small i.i.d. probe on the force, to identify the closed loop from the bag
+            self.controller = ProbedController(self.controller, probe, int(self.get_parameter("probe_seed").value))
         self.episode = 0
         self.episode_start_ns = -1
         self.last_answered_ns = -1

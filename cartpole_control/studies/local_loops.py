@@ -34,7 +34,7 @@ from cartpole_perception.estimator import FixationEstimator
 from cartpole_control.evaluation.rollout import run_episode
 from cartpole_control.sac.linearization import local_controller
 from cartpole_control.sac.policy import SacController, policy_path
-from cartpole_control.synthesis.hinf import HinfController, best_controller_path
+from cartpole_control.synthesis.hinf import HinfController, best_controller_path, save_controller
 from cartpole_control.synthesis.hinf_synthesis import closed_loop
 from cartpole_control.synthesis.limits import discrete_plant, poles_and_zeros, theorem1_bound
 from cartpole_control.synthesis.loop_figures import loop_figures
@@ -80,6 +80,18 @@ def sac_local_loop(sensor: str, l0: float, pole_model: str = "point_mass", recip
     stable = is_stable(T)
     return {"bound": theorem1_bound(*poles_and_zeros(l0, params, "zoh")), "stable": stable,
             "t_inf": hinf_norm(T) if stable else None}
+
+
+def save_linearized(sensor: str, l0: float, pole_model: str, path: str) -> str:
+    """Write the shipped SAC policy's linearization as a controller file the H-infinity node runs
+    (hinf_node's controller_path: the graph runs it as a controller of its own); returns path."""
+    params = CartpoleParams(pole_model=pole_model)
+    policy = policy_path(sensor, l0, pole_model)
+    lin = local_controller(SacController.load(policy), params.control_period_s)
+    save_controller(path, lin.state_space(), {"kind": "sac_linearized", "policy": os.path.basename(policy),
+                                              "pole_model": pole_model, "sensor": sensor, "fixation": l0,
+                                              "u0_n": lin.u0})
+    return path
 
 
 def loop_rows(cells=None) -> list[dict]:
@@ -139,14 +151,15 @@ def report_lines(rows: list[dict], long: list[dict]) -> list[str]:
     def num(x, fmt="{:.2f}"):
         return "unstable" if x is None else fmt.format(x)
 
-    lines = ["| plant | sensor | l0 | controller | bound | stable | ‖T‖∞ | ‖S‖∞ | gain margin down / up [dB] | "
+    lines = ["| plant | sensor | l0 | controller | bound | stable | ‖T‖∞ | ‖T‖∞ from data | ‖S‖∞ | gain margin down / up [dB] | "
              "phase margin [deg] | delay margin [periods] | unstable modes, largest abs(eig), e-fold [steps] | u0 [N] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         modes = (f"{r['unstable_modes']}, {r['largest_eig']:.4f}, {r['e_fold_steps']:.0f}"
                  if r["unstable_modes"] else "0")
         lines.append(f"| {PLANT_LABEL[r['plant']]} | {r['sensor']} | {r['l0']:.1f} | {r['controller']} | "
-                     f"{r['bound']:.2f} | {'yes' if r['stable'] else 'no'} | {num(r['t_inf'])} | {num(r['s_inf'])} | "
+                     f"{r['bound']:.2f} | {'yes' if r['stable'] else 'no'} | {num(r['t_inf'])} | "
+                     f"{'-' if r.get('t_inf_from_data') is None else format(r['t_inf_from_data'], '.2f')} | {num(r['s_inf'])} | "
                      f"{r['gain_down_db']:.1f} / {r['gain_up_db']:.1f} | {num(r['phase_margin_deg'], '{:.1f}')} | "
                      f"{r['delay_margin_periods'] if r['delay_margin_periods'] >= 0 else '-'} | {modes} | "
                      f"{r['u0_n']:.2f} |")
@@ -161,9 +174,11 @@ def report_lines(rows: list[dict], long: list[dict]) -> list[str]:
     return lines
 
 
-def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str) -> None:
-    """limits.json ({"cells": rows, "long_horizon": long}), limits.md and limits.png (||T||_inf
-    of each controller against the bound across l0, per plant and sensor) in out_dir."""
+def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str, graph: list[dict] = ()) -> None:
+    """limits.json ({"cells": rows, "long_horizon": long, "graph": graph}), limits.md and
+    limits.png (||T||_inf of each controller against the bound across l0, per plant and sensor)
+    in out_dir. graph: rows of the linearized policies run through the ROS graph (l0,
+    controller, episodes, mean_reward, success_rate, shipped_sac_mean_reward)."""
     import json
 
     import matplotlib
@@ -172,7 +187,7 @@ def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str)
 
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, "limits.json"), "w") as f:
-        json.dump({"command": command, "cells": rows, "long_horizon": long}, f, indent=1)
+        json.dump({"command": command, "cells": rows, "long_horizon": long, "graph": list(graph)}, f, indent=1)
     groups = sorted({(r["plant"], r["sensor"]) for r in rows})
     fig, axes = plt.subplots(1, len(groups), figsize=(3.2 * len(groups), 3.2), squeeze=False, sharey=True)
     for ax, (pm, sensor) in zip(axes[0], groups):
@@ -205,8 +220,19 @@ def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str)
              "ZOH linearization (the plant of the Theorem 1 bound); the CNN is the identity near the "
              "equilibrium. Figure: limits.png.", "",
              f"SAC local loops stable: **{stable_sac} of {len(sac)}**. Stable loops with ||T||inf below the bound: "
-             f"{len(below)} (the bound holds for every linear controller; one below it would be a bug).", ""]
+             f"{len(below)} (the bound holds for every linear controller; one below it would be a bug).", "",
+             "‖T‖∞ from data: the same loop identified from a bag of the cell's controller run through the ROS graph "
+             "with a probe of U[-0.5, 0.5] N added to every force (a 200-tap FIR from the probe to u - r, "
+             "cartpole_sim/experiments/local_loops_graph.py), for the stable loops on true z and depth; '-': not "
+             "measured.", ""]
     lines += report_lines(rows, long)
+    if graph:
+        lines += ["", "Through the ROS graph (the sweep driver; each linearized policy run by the H-infinity node "
+                  "as a controller file, seed 0, true z, point mass):", "",
+                  "| l0 | controller | episodes | mean reward | success |", "|---|---|---|---|---|"]
+        for r in graph:
+            lines.append(f"| {r['l0']:.1f} | {r['controller']} | {r['episodes']} | {r['mean_reward']:.1f} | "
+                         f"{r['success_rate']:.2f} |")
     lines.append("")
     with open(os.path.join(out_dir, "limits.md"), "w") as f:
         f.write("\n".join(lines))

@@ -1,0 +1,91 @@
+"""SAC's local loop study with its graph check: the linearized policies run through the ROS graph
+as controllers of their own (issue 34, item 2), beside the analysis of
+cartpole_control/studies/local_loops.py.
+
+``run_study`` computes the loop rows and the in-process long-horizon check, writes each true-z
+point-mass policy's linearization as a controller file (local_loops.save_linearized) and runs
+it, through the sweep driver, as an H-infinity node's controller (``controller_path``) for
+`graph_episodes` episodes, then writes reports/limits/. The graph runs are stored like any
+sweep's (STORE/cells.jsonl, provenance-keyed: a rerun reuses them).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+
+from cartpole_sim.bags.reader import BagReader
+from cartpole_sim.cells import FIXATIONS, cell_name
+from cartpole_sim.experiments.sweep import Cell, SweepOptions, run_sweep
+from cartpole_sim.runtime.graph import GraphSpec, run_graph
+
+PROBE_N = 0.5  # probe amplitude [N] of the data check (5% of the force limit)
+PROBE_TAPS = 200  # FIR length of the identified T [steps]
+PROBE_SKIP = 50  # steps of each episode's start left out (the initial state's transient)
+
+
+def graph_rows(store_dir: str, episodes: int, fixations=FIXATIONS) -> list[dict]:
+    """One row per l0: the linearized true-z policy through the graph (seed 0)."""
+    from cartpole_control.studies.local_loops import save_linearized
+
+    cells = []
+    for l0 in fixations:
+        path = save_linearized("true", l0, "point_mass", os.path.join(store_dir, "controllers",
+                                                                      f"sac_linearized_true_l0_{l0:.2f}.json"))
+        cells.append(Cell(float(l0), "true", "hinf", 0, episodes, controller_file=path, label="sac_linearized"))
+    records = run_sweep(cells, store_dir, SweepOptions(workers=1), bag_root=os.path.join(store_dir, "bags"))
+    return [{"l0": r["fixation"], "controller": "sac_linearized", "episodes": len(r["rewards"]),
+             "mean_reward": r["mean_reward"], "success_rate": r["success_rate"]} for r in records]
+
+
+def t_inf_from_bag(bag: str, seed: int, amplitude_n: float = PROBE_N, taps: int = PROBE_TAPS,
+                   skip: int = PROBE_SKIP) -> float:
+    """||T||inf identified from a probed run's bag (sysid/closed_loop.py): the probe of each
+    episode regenerated from its number and length, T the FIR from it to u - r."""
+    from cartpole_control.sysid.closed_loop import fir_hinf, fit_fir
+    from cartpole_control.sysid.excitation import probe_sequence
+
+    probes, outs = [], []
+    for ep in BagReader(bag).episodes():
+        r = probe_sequence(seed, ep.index, len(ep.u), amplitude_n)
+        if len(ep.u) > skip + 10:
+            probes.append(r)
+            outs.append(ep.u - r)
+    return fir_hinf(fit_fir(probes, outs, taps, skip))
+
+
+def data_rows(rows: list[dict], store_dir: str, episodes: int, seed: int = 0, sensors=("true", "depth")) -> None:
+    """For every row of a stable local loop (studies/local_loops.loop_rows) of `sensors`: run the
+    cell's controller (the shipped SAC policy, or the row's H-infinity file) through the graph with
+    the probe, record it, and set the row's t_inf_from_data (and data_episodes)."""
+    for r in rows:
+        if not r["stable"] or r["sensor"] not in sensors:
+            continue
+        bag = os.path.join(store_dir, "probe_bags", f"{r['controller']}_{cell_name(r['sensor'], r['l0'], r['plant'])}")
+        if os.path.exists(bag):
+            shutil.rmtree(bag)
+        os.makedirs(os.path.dirname(bag), exist_ok=True)
+        params = {"probe_amplitude": PROBE_N, "probe_seed": seed}
+        if r["controller"] == "hinf":
+            from cartpole_control.synthesis.hinf import CONTROLLER_DIR
+
+            params["controller_path"] = os.path.join(CONTROLLER_DIR, r["hinf_file"])
+        run_graph(GraphSpec(controller=r["controller"], sensor=r["sensor"], fixation=r["l0"], pole_model=r["plant"],
+                            episodes=episodes, seed=seed, bag=bag, controller_params=params), timeout_s=1800)
+        r["t_inf_from_data"] = t_inf_from_bag(bag, seed)
+        r["data_episodes"] = episodes
+
+
+def run_study(out_dir: str, command: str, long_episodes: int, long_steps: int, graph_episodes: int,
+              store_dir: str, cells=None, progress=None, data_episodes: int = 0) -> dict:
+    """Everything scripts/local_loops.py reports; returns {"cells", "long_horizon", "graph"}."""
+    from cartpole_control.studies.local_loops import long_horizon, loop_rows, write_report
+
+    rows = loop_rows(cells)
+    if data_episodes:
+        data_rows(rows, store_dir, data_episodes)
+    long = long_horizon(episodes=long_episodes, steps=long_steps, progress=progress) if long_episodes else []
+    graph = graph_rows(store_dir, graph_episodes) if graph_episodes else []
+    write_report(rows, long, out_dir, command, graph)
+    return {"cells": rows, "long_horizon": long, "graph": graph}
