@@ -1,16 +1,15 @@
 """Sweeps: cells through the graph on both backends, resume, isolation, graph vs in-process."""
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
 from cartpole_sim.plant.episode import score
 from cartpole_sim.experiments.sweep import Cell, SweepOptions, grid, rewards_from_bag, run_sweep, sweep_store
+from interrupt_sweep import interrupt_after_first_cell
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -67,20 +66,8 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_cells(tmp_path)
     cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--fixations", "1.0", "0.9",
            "--sensors", "true", "--controllers", "hinf", "--episodes", "3", "--workers", "1", "--out", str(out),
            "--bags", str(tmp_path / "bags"), "--store", str(tmp_path / "store")]
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     store = sweep_store(str(tmp_path / "store"))
-    try:
-        t0 = time.monotonic()
-        while not store.load() and time.monotonic() - t0 < 120:
-            time.sleep(0.2)
-        assert store.load(), "no cell finished within 120 s"
-        p.send_signal(signal.SIGINT)
-        assert p.wait(timeout=60) == 130
-    finally:
-        if p.poll() is None:
-            p.kill()
-    first = store.load()
+    first = interrupt_after_first_cell(cmd, store, wait_s=120)
     assert len(first) == 1
     assert 0 < next(iter(first.values()))["startup_s"] < 120  # launch to first frame [s]
     rc = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)

@@ -180,27 +180,16 @@ def test_a_node_lost_mid_sweep_costs_no_cell_and_stores_none_twice(cluster, tmp_
 @pytest.mark.slow
 def test_ctrl_c_on_a_ray_driver_keeps_finished_cells_and_the_rerun_resumes(tmp_path):
     import json
-    import signal
     import subprocess
     import sys
+
+    from interrupt_sweep import interrupt_after_first_cell
 
     cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), "--backend", "ray", "--fixations", "1.0",
            "0.9", "0.8", "--sensors", "true", "--controllers", "hinf", "--episodes", "3", "--out",
            str(tmp_path / "out"), "--bags", str(tmp_path / "bags"), "--store", str(tmp_path / "store")]
     store = sweep_store(str(tmp_path / "store"))
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=str(tmp_path),
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    try:
-        t0 = time.monotonic()
-        while not store.load() and time.monotonic() - t0 < 180:
-            time.sleep(0.2)
-        assert store.load(), "no cell finished within 180 s"
-        p.send_signal(signal.SIGINT)
-        assert p.wait(timeout=60) == 130
-    finally:
-        if p.poll() is None:
-            p.kill()
-    first = store.load()
+    first = interrupt_after_first_cell(cmd, store, wait_s=180, cwd=str(tmp_path))
     assert 1 <= len(first) < 3
     rc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=str(tmp_path))
     assert rc.returncode == 0, rc.stderr[-2000:]

@@ -44,7 +44,6 @@ class LocalController:
 def _action(ctrl: SacController, z_newest_last, u_newest_last_n):
     """The policy's force [N] (before the clip) as a torch function of its two histories
     (newest last: the order of ZHistory and ForceHistory)."""
-    torch = ctrl.torch
     z = z_newest_last.reshape(1, -1).float()
     obs = {"z": z} if ctrl.dict_obs else z
     if ctrl.forces is not None:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 import shutil
 
-import numpy as np
 
 from cartpole_sim.bags.reader import BagReader
 from cartpole_sim.cells import FIXATIONS, cell_name
