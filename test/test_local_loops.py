@@ -116,3 +116,10 @@ def test_a_probed_loop_gives_back_its_complementary_sensitivity():
     h = fit_fir(probes, outs, taps=60, skip=0)
     assert fir_hinf(h) == pytest.approx(0.5 / 0.3, rel=0.05)
     assert h[0] == pytest.approx(0.0, abs=0.02) and h[1] == pytest.approx(-0.5, abs=0.02)  # T = -0.5 q^-1 + ...
+
+
+def test_lagged_regressors_of_an_episode_shorter_than_the_fir():
+    from cartpole_control.sysid.closed_loop import lagged
+
+    X = lagged(np.array([1.0, 2.0, 3.0]), taps=5)
+    assert X.tolist() == [[1, 0, 0, 0, 0], [2, 1, 0, 0, 0], [3, 2, 1, 0, 0]]

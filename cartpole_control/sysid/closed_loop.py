@@ -22,7 +22,7 @@ def lagged(r: np.ndarray, taps: int) -> np.ndarray:
     before the episode's first sample)."""
     r = np.asarray(r, float)
     out = np.zeros((len(r), taps))
-    for j in range(taps):
+    for j in range(min(taps, len(r))):
         out[j:, j] = r[:len(r) - j]
     return out
 
