@@ -31,7 +31,9 @@ ELSEWHERE = {
                     "0.2032": "the actuator measurement in its <details>"},
     "docs/simulator.md": {"3.2848": "test/test_fidelity.py's fit (asserted there)",
                           "3.9736": "test/test_fidelity.py's fit (asserted there)",
-                          "3.9739": "the rod's analytic unstable rate (model.py)"},
+                          "3.9739": "the rod's analytic unstable rate (model.py)",
+                          "3.2850": "the point mass's analytic unstable rate (model.py; it once matched a "
+                                    "bench.json figure by chance)"},
 }
 GENERATED = {"docs/architecture.md"}  # written from the code by scripts/import_graph.py
 
