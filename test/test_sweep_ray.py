@@ -217,3 +217,34 @@ def test_a_cell_that_keeps_failing_is_retried_then_recorded_with_its_log(tmp_pat
     assert f"cell {bad.key} failed on node" in failure["error"]
     assert "nodes' output" in failure["error"]
     assert "hinf_controller: Expecting property name" in failure["error"]  # the node's own error, from its log
+
+
+def test_ship_bag_sends_every_file_in_chunks_empty_ones_included(tmp_path):
+    """ship_bag against an Inbox called directly (the remote calls' stand-in): a file of 2.5
+    chunks, an empty file, and the transfer committed whole."""
+    from unittest import mock
+
+    from cartpole_sim.experiments import ray_backend
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(os.urandom(2500))
+    (bag / "empty").write_bytes(b"")
+    inbox = Inbox(str(tmp_path / "driver"))
+    writes = []
+
+    class Remote:  # inbox.<method>.remote(*args) -> the call's result, as ray.get would return it
+        def __init__(self, fn):
+            self.fn = fn
+
+        def remote(self, *args):
+            if self.fn.__name__ == "write":
+                writes.append((args[1], args[2], len(args[3])))
+            return self.fn(*args)
+
+    actor = mock.Mock(write=Remote(inbox.write), commit=Remote(inbox.commit))
+    with mock.patch.dict("sys.modules", {"ray": mock.Mock(get=lambda x: x)}):
+        dst = ray_backend.ship_bag(actor, "cell", str(bag), chunk_bytes=1000)
+    assert sorted(writes) == [("bag_0.mcap", 0, 1000), ("bag_0.mcap", 1000, 1000), ("bag_0.mcap", 2000, 500),
+                              ("empty", 0, 0)]
+    assert bag_files(dst) == bag_files(str(bag))

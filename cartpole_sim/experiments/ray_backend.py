@@ -156,13 +156,11 @@ def ship_bag(inbox, key: str, bag_dir: str, chunk_bytes: int = CHUNK_BYTES) -> s
     files = bag_files(bag_dir)
     for rel in sorted(files):
         with open(os.path.join(bag_dir, rel), "rb") as f:
-            offset = 0
-            while True:
-                data = f.read(chunk_bytes)
-                if not data and offset:
-                    break
+            offset, data = 0, f.read(chunk_bytes)
+            while True:  # an empty file still gets its one (empty) write
                 ray.get(inbox.write.remote(transfer, rel, offset, data))
                 offset += len(data)
+                data = f.read(chunk_bytes)
                 if not data:
                     break
     return ray.get(inbox.commit.remote(transfer, key, files))
@@ -237,8 +235,8 @@ def run_ray(runs: list[tuple[Cell, dict]], bag_root: str, address: str | None, b
                     # a task's own exception, without Ray's traceback decoration
                     failed(cell, str(getattr(e, "cause", None) or e))
             running = ray.get(inbox.running_steps.remote())
-            on_running(sum(steps for key, (_, steps) in running.items()
-                           if any(c.key == key for c in pending.values())))
+            in_flight = {c.key for c in pending.values()}
+            on_running(sum(steps for key, (_, steps) in running.items() if key in in_flight))
     except BaseException:
         for ref in pending:
             ray.cancel(ref, force=True)
