@@ -73,6 +73,9 @@ def test_no_stable_shipped_loop_beats_the_bound():
             assert r["unstable_modes"] >= 1 and r["largest_eig"] > 1.0
     hinf = [r for r in rows if r["controller"] == "hinf"]
     assert all(r["stable"] for r in hinf)  # the shipped true-z H-infinity loops are stable
+    import json
+
+    json.dumps(rows, allow_nan=False)  # limits.json is strict JSON: no inf or nan
 
 
 def test_the_sweep_table_shows_the_local_loop_on_sac_rows():

@@ -26,7 +26,7 @@ import numpy as np
 
 from cartpole_sim.cells import FIXATIONS, PLANT_LABEL, SENSORS
 from cartpole_sim.plant.episode import EpisodeRules, score
-from cartpole_sim.plant.model import CartpoleParams
+from cartpole_sim.plant.model import POLE_MODELS, CartpoleParams
 from cartpole_sim.plant.simulation import Simulation
 
 from cartpole_perception.estimator import FixationEstimator
@@ -40,18 +40,17 @@ from cartpole_control.synthesis.limits import discrete_plant, poles_and_zeros, t
 from cartpole_control.synthesis.loop_figures import loop_figures
 
 LONG_STEPS = 3000  # episode length of the long-horizon check [steps] (60 s; the paper's: 500)
-PLANTS = ("point_mass", "uniform_rod")
 
 
 def shipped_cells() -> list[tuple[str, float, str]]:
     """(sensor, l0, pole model) of every cell with a shipped (default-recipe) SAC policy."""
-    return [(s, f, pm) for pm in PLANTS for s in SENSORS for f in FIXATIONS
+    return [(s, f, pm) for pm in POLE_MODELS for s in SENSORS for f in FIXATIONS
             if os.path.exists(policy_path(s, f, pm))]
 
 
 def unstable_modes(plant, K) -> dict:
     """The closed loop's eigenvalues outside the unit circle: how many, the largest |lambda|,
-    and its e-folding time [steps] (inf when stable)."""
+    and its e-folding time [steps] (inf when stable; loop_rows writes it as None)."""
     eig = np.abs(np.linalg.eigvals(np.asarray(closed_loop(plant, K).A, float)))
     worst = float(eig.max())
     return {"unstable_modes": int((eig >= 1.0).sum()), "largest_eig": worst,
@@ -105,14 +104,14 @@ def loop_rows(cells=None) -> list[dict]:
         base = {"sensor": sensor, "l0": l0, "plant": pm, "bound": bound, "t_inf_from_data": None}
         lin = local_controller(SacController.load(policy_path(sensor, l0, pm)), params.control_period_s)
         K = lin.state_space()
-        rows.append({**base, "controller": "sac", **_finite(loop_figures(plant, K)), **unstable_modes(plant, K),
+        rows.append({**base, "controller": "sac", **_finite({**loop_figures(plant, K), **unstable_modes(plant, K)}),
                      "u0_n": lin.u0, "controller_states": int(K.nstates)})
         path = best_controller_path(sensor, l0, pole_model=pm)
         if os.path.exists(path):
             h = HinfController.from_file(path)
             Kh = control.ss(h.A, h.B, h.C, h.D, params.control_period_s)
             rows.append({**base, "controller": "hinf", "hinf_file": os.path.basename(path),
-                         **_finite(loop_figures(plant, Kh)), **unstable_modes(plant, Kh), "u0_n": 0.0,
+                         **_finite({**loop_figures(plant, Kh), **unstable_modes(plant, Kh)}), "u0_n": 0.0,
                          "controller_states": int(Kh.nstates)})
     return rows
 
