@@ -54,14 +54,16 @@ def test_memory_growth_is_from_warm_up_to_near_the_end():
 
 def test_a_small_run_writes_the_report_and_the_json_line(tmp_path, spare_domain_id):
     p = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "bench.py"), "--sensors", "true",
-                        "--controllers", "hinf", "--episodes", "1", "--stage-calls", "10", "--realtime-steps", "0",
+                        "--controllers", "hinf", "--episodes", "1", "--stage-calls", "10", "--hop-trips", "50", "--realtime-steps", "0",
                         "--memory-steps", "0", "--domain-id", str(spare_domain_id), "--out", str(tmp_path), "--json"],
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     line = json.loads(p.stdout.strip().splitlines()[-1])
     assert line["graph_steps_per_s"]["true"]["hinf"] > 50
     assert line["inprocess_steps_per_s"]["true"]["hinf"] > 50
-    assert (tmp_path / "bench.md").read_text().count("| true | hinf |") == 2  # throughput and profile
+    assert (tmp_path / "bench.md").read_text().count("| true | hinf |") == 3  # throughput, profile, transport
+    assert set(line["hop_floor_ms"]) == {"point", "wrench", "joint_states", "depth", "rgb"}
+    assert line["transport_ms_per_step"]["true"]["hinf"] > 0
     saved = json.loads((tmp_path / "bench.json").read_text())
     prof = saved["graph"]["true/hinf"]["profile_ms"]
     # frame -> force comes from message stamps, the total from the wall clock: a step holds its
