@@ -35,7 +35,7 @@ from cartpole_control.evaluation.rollout import run_episode
 from cartpole_control.sac.linearization import local_controller
 from cartpole_control.sac.policy import SacController, policy_path
 from cartpole_control.synthesis.hinf import HinfController, best_controller_path, save_controller
-from cartpole_control.synthesis.hinf_synthesis import closed_loop
+from cartpole_control.synthesis.hinf_synthesis import closed_loop, hinf_norm, is_stable
 from cartpole_control.synthesis.limits import discrete_plant, poles_and_zeros, theorem1_bound
 from cartpole_control.synthesis.loop_figures import loop_figures
 
@@ -70,8 +70,6 @@ class LinearizedSac(HinfController):
 def sac_local_loop(sensor: str, l0: float, pole_model: str = "point_mass", recipe: str = "shipped") -> dict:
     """The Tab. 1 figures of a SAC cell's local loop: bound, stable and t_inf (None when the
     loop is unstable), for the policy of `recipe` (sac.policy.policy_path)."""
-    from cartpole_control.synthesis.hinf_synthesis import hinf_norm, is_stable
-
     params = CartpoleParams(pole_model=pole_model)
     plant = discrete_plant(l0, params, "zoh")
     lin = local_controller(SacController.load(policy_path(sensor, l0, pole_model, recipe)), params.control_period_s)

@@ -169,7 +169,7 @@ def measure(kinds=KINDS, trips: int = 2000) -> dict[str, float]:
     """hop_floor_ms: {kind: median one-hop time [ms]} (see the module docstring)."""
     rtt = {k: float(np.median(round_trip_ms(k, trips))) for k in dict.fromkeys(("point",) + tuple(kinds))}
     point = rtt["point"] / 2
-    return {k: (point if k == "point" else v - point) for k, v in rtt.items() if k in kinds or k == "point"}
+    return {k: (point if k == "point" else v - point) for k, v in rtt.items()}
 
 
 def cell_floor(hops: dict[str, float], sensor: str) -> float:
