@@ -44,7 +44,10 @@ def fingerprint(r):
     return r["episodes"], r["mean_reward"], r["steps"]
 
 
-RUNS = {"short_1": (1, 20), "short_2": (2, 20)}
+# "shared" runs beside the long run in its domain: long enough (several seconds of steps) that
+# the two graphs' endpoints are matched while it steps. 20 episodes (about 0.8 s of steps) once
+# ended before discovery matched them, and neither counted a foreign message.
+RUNS = {"short_1": (1, 20), "short_2": (2, 20), "shared": (2, 200)}
 LONG_SEED = 3  # the run that shares its domain until it is interrupted
 
 
@@ -119,7 +122,7 @@ def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_wit
         long_err.wait_for("starting episodes", timeout_s=120)
         refused = subprocess.Popen(excitation(1, 5, "--domain-id", domain), stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True)
-        shared = subprocess.Popen(excitation(*RUNS["short_2"], "--domain-id", domain, "--shared-domain"),
+        shared = subprocess.Popen(excitation(*RUNS["shared"], "--domain-id", domain, "--shared-domain"),
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         out_r, err_r = refused.communicate(timeout=120)
         out_s, err_s = shared.communicate(timeout=300)
@@ -137,7 +140,7 @@ def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_wit
     assert r_long["interrupted"] and r_shared["domain_id"] == r_long["domain_id"] == spare_domain_id
     for r in (r_shared, r_long):  # a frame stepped with 0 N (no force within 1 s) changes the rewards
         assert r["lockstep_timeouts"] == 0, json.dumps(r)
-    assert fingerprint(r_shared) == fingerprint(alone["short_2"]), json.dumps(r_shared)
+    assert fingerprint(r_shared) == fingerprint(alone["shared"]), json.dumps(r_shared)
     assert r_long["episodes"] >= 20  # it stepped all the while the others ran
     p = subprocess.run(excitation(LONG_SEED, r_long["episodes"]), capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
