@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Summarize a recorded bag without a ROS install: topics, types, counts, duration, episodes.
+"""Summarize a recorded bag without a ROS install: topics, types, counts, duration, episodes,
+and what ran (controller, sensor, l0, controller parameters such as --delay: the run record).
 
 Reads a rosbag2 directory (metadata.yaml + MCAP) or a single .mcap file. A bag whose recorder
 was killed (no metadata.yaml, or a file without its summary) is read up to its last complete

@@ -82,6 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--hinf-method", choices=("best", "fullstate", "arxhk", "n4sid"), default=None,
                     help="--controller hinf: the identification method of the shipped controller "
                          "(default best: the cell's best-scoring shipped one, cartpole_control/synthesis/hinf.py)")
+    ap.add_argument("--delay", type=int, default=0, metavar="PERIODS",
+                    help="the controller answers each frame this many control periods late (0 N before; "
+                         "the controller node's `delay` parameter, recorded in the bag; default 0)")
     ap.add_argument("--live", action="store_true",
                     help="serve the running graph to Foxglove over WebSocket (ws://localhost:PORT, see "
                          "--live-port); the sim never waits for it")
@@ -103,6 +106,8 @@ def main(argv=None) -> int:
         ap.error(f"--fixation must be in (0, 1], got {a.fixation}")
     if a.hinf_method and a.controller != "hinf":
         ap.error("--hinf-method applies to --controller hinf only")
+    if a.delay < 0:
+        ap.error(f"--delay must be >= 0 periods, got {a.delay}")
     if (a.live_port != 8765 or a.live_image_rate != 30.0) and not a.live:
         ap.error("--live-port and --live-image-rate apply with --live only")
     if not 1 <= a.live_port <= 65535:
@@ -126,7 +131,8 @@ def main(argv=None) -> int:
                      domain_id=a.domain_id, shared_domain=a.shared_domain, rt_priority=a.rt_priority, bag=a.bag,
                      images=a.images, bag_chunk_size=a.bag_chunk_size, live=a.live,
                      live_port=a.live_port, live_image_rate_hz=a.live_image_rate,
-                     controller_params={"method": a.hinf_method} if a.hinf_method else {},
+                     controller_params={**({"method": a.hinf_method} if a.hinf_method else {}),
+                                        **({"delay": a.delay} if a.delay else {})},
                      sim_params={"lockstep_timeout_s": a.lockstep_timeout} if a.mode == "lockstep" else {})
     if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
         ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")

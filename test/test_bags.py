@@ -188,6 +188,8 @@ def test_sigkilled_recorder_leaves_readable_chunks_and_repair_rebuilds(tmp_path,
     reader = BagReader(bag)
     info = reader.info()
     assert info["truncated"] and info["topics"][proto.JOINT_STATES_TOPIC]["count"] > 100
+    ran = reader.run_info()  # written when the file was opened: a killed bag still says what ran
+    assert ran["controller"] and ran["sensor"] == "true" and float(ran["fixation"]) > 0
     p = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "bag_info.py"), bag, "--repair", "--json"],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
@@ -199,6 +201,9 @@ def test_sigkilled_recorder_leaves_readable_chunks_and_repair_rebuilds(tmp_path,
     assert len(stamps) == info["topics"][proto.JOINT_STATES_TOPIC]["count"]
     assert set(np.diff(stamps).tolist()) <= {20_000_000, 40_000_000}
     assert repair(bag)["repaired"] is False  # nothing left to repair
+    assert BagReader(bag).run_info() == ran
+    with open(os.path.join(bag, "metadata.yaml")) as f:
+        assert yaml.safe_load(f)["rosbag2_bagfile_information"]["custom_data"] == ran
 
 
 def test_bag_info_json(tmp_path, domain_id):
@@ -209,6 +214,8 @@ def test_bag_info_json(tmp_path, domain_id):
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout.strip().splitlines()[-1])
     assert out["episodes"] == 2 and out["duration_s"] > 0
+    assert out["run"]["controller"] == "zero" and out["run"]["episodes"] == "2"  # what ran
+    assert "run:" in p.stdout and "controller" in p.stdout
     assert out["topics"][proto.JOINT_STATES_TOPIC]["type"] == "sensor_msgs/msg/JointState"
     assert out["topics"][proto.JOINT_STATES_TOPIC]["count"] > 0
     # The recorder's progress events stop with the sim's frames: once a report triggered the

@@ -27,6 +27,7 @@ from cartpole_sim.plant.model import CartpoleParams
 from cartpole_sim.runtime.process import run_node
 from cartpole_sim.runtime.run_identity import RunIdentity
 
+from cartpole_control.evaluation.delay import DelayedController
 from cartpole_control.sysid.excitation import ProbedController
 
 INPUTS = ("fixation", "joint_states")
@@ -45,6 +46,7 @@ class ControllerNode(Node):
         self.declare_parameter("run_id", "")
         self.declare_parameter("probe_amplitude", 0.0)  # [N]; > 0 adds the probe of sysid/excitation.py
         self.declare_parameter("probe_seed", 0)
+        self.declare_parameter("delay", 0)  # [control periods] the controller's input lags the frame
         self.identity = RunIdentity(self.get_parameter("run_id").value)
         self.frame_id = self.identity.frame()
         self.tau_ns = int(round(self.get_parameter("control_period_s").value * 1e9))
@@ -57,6 +59,14 @@ class ControllerNode(Node):
         if probe > 0:
             # a small i.i.d. probe on the force, to identify the closed loop from the bag
             self.controller = ProbedController(self.controller, probe, int(self.get_parameter("probe_seed").value))
+        delay = self.get_parameter("delay").value
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ValueError(f"parameter delay must be a whole number of control periods >= 0, got {delay!r}")
+        if delay and probe > 0:
+            raise ValueError("parameters delay and probe_amplitude cannot be combined")
+        self.delayed = delay > 0
+        if self.delayed:
+            self.controller = DelayedController(self.controller, delay)
         self.episode = 0
         self.episode_start_ns = -1
         self.last_answered_ns = -1
@@ -134,7 +144,10 @@ class ControllerNode(Node):
                 or not np.all(np.isfinite(measurement))):
             self.stats["measurements_rejected"] += 1
             return
-        u = float(self.controller.act(measurement))
+        if self.delayed:
+            u = float(self.controller.act(measurement, frame=(t - self.episode_start_ns) // self.tau_ns))
+        else:
+            u = float(self.controller.act(measurement))
         out = WrenchStamped()
         out.header.stamp = stamp
         out.header.frame_id = self.frame_id

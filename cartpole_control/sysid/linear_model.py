@@ -33,6 +33,12 @@ class LinearModel:
     def zeros(self) -> np.ndarray:
         return np.sort_complex(control.zeros(self.ss()))
 
+    def with_input_delay(self, periods: int) -> "LinearModel":
+        """The model of the same plant driven d periods late, z^-d P: d more states, a shift
+        register on the force (delay_augment)."""
+        A, B, C = delay_augment(self.A, self.B, self.C, periods)
+        return LinearModel(A, B, C, self.dt_s, self.method, {**self.provenance, "input_delay": int(periods)})
+
     def to_dict(self) -> dict:
         d = asdict(self)
         for k in ("A", "B", "C"):
@@ -51,3 +57,23 @@ class LinearModel:
     def load(cls, path: str) -> "LinearModel":
         with open(path) as f:
             return cls.from_dict(json.load(f))
+
+
+def delay_augment(A: np.ndarray, B: np.ndarray, C: np.ndarray, periods: int) -> tuple[np.ndarray, ...]:
+    """(A, B, C) of x+ = A x + B u_{k-d}, y = C x, in the state [x; u_{k-1}; ...; u_{k-d}]:
+    the input delayed d whole periods (for a SISO plant the same transfer function z^-d P as a
+    delayed output). d = 0 returns the matrices as they are."""
+    if int(periods) != periods or periods < 0:
+        raise ValueError(f"delay must be a whole number of periods >= 0, got {periods!r}")
+    A, B, C = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C))
+    d, n, m = int(periods), A.shape[0], B.shape[1]
+    if d == 0:
+        return A, B, C
+    Ad = np.zeros((n + d * m, n + d * m))
+    Ad[:n, :n] = A
+    Ad[:n, n + (d - 1) * m:] = B  # the oldest force in the register drives the plant
+    for i in range(1, d):  # u_{k-i} moves one slot down each period
+        Ad[n + i * m:n + (i + 1) * m, n + (i - 1) * m:n + i * m] = np.eye(m)
+    Bd = np.zeros((n + d * m, m))
+    Bd[n:n + m] = np.eye(m)
+    return Ad, Bd, np.hstack([C, np.zeros((C.shape[0], d * m))])

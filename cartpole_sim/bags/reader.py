@@ -15,11 +15,11 @@ import numpy as np
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import StreamReader
-from mcap.records import Channel, Footer, Message, Schema
+from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap_ros2.decoder import DecoderFactory
 
 from cartpole_sim.runtime import protocol as proto
-from cartpole_sim.bags.writer import BagWriter
+from cartpole_sim.bags.writer import RUN_METADATA, BagWriter
 
 
 def mcap_files(path: str) -> list[str]:
@@ -97,6 +97,22 @@ class BagReader:
                 except (McapError, EOFError, ValueError, KeyError, OSError):
                     pass  # a torn record at the end of a killed writer's file
             self.truncated |= not saw_footer
+
+    def run_info(self) -> dict[str, str]:
+        """What ran, as the recorder wrote it when it opened the file (writer.RUN_METADATA: the
+        graph's controller, sensor, l0, controller parameters such as its delay); {} for a bag
+        recorded without it. Read from the file, so a killed recorder's bag has it too."""
+        for path in self.files:
+            with open(path, "rb") as f:
+                try:
+                    for record in StreamReader(f).records:
+                        if isinstance(record, Metadata) and record.name == RUN_METADATA:
+                            return dict(record.metadata)
+                        if isinstance(record, Message):
+                            break  # written before the first message, or not at all
+                except (McapError, EOFError, ValueError, KeyError, OSError):
+                    pass
+        return {}
 
     def decode(self, raw: RawMessage):
         """The message of a RawMessage, decoded from its channel's embedded schema."""
@@ -194,6 +210,7 @@ def repair(bag_dir: str) -> dict:
         raise FileNotFoundError(f"{bag_dir} is not a bag directory")
     reader = BagReader(bag_dir)
     raws = list(reader.raw_messages())
+    run_info = reader.run_info()
     if not reader.truncated and os.path.exists(os.path.join(bag_dir, "metadata.yaml")):
         return {"repaired": False, "truncated": False, "recovered": len(raws)}
     damaged = files[0] + ".damaged"
@@ -201,7 +218,7 @@ def repair(bag_dir: str) -> dict:
     meta_path = os.path.join(bag_dir, "metadata.yaml")
     if os.path.exists(meta_path):
         os.remove(meta_path)
-    writer = BagWriter(bag_dir)
+    writer = BagWriter(bag_dir, custom_data=run_info)
     for ch in reader.channels.values():
         qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "")) or []
         writer.add_topic(ch.topic, reader.schemas[ch.schema_id].name, qos, ch.metadata.get("topic_type_hash"))

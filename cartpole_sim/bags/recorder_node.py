@@ -76,6 +76,8 @@ class RecorderNode(Node):
         self.declare_parameter("ready_timeout_s", 30.0)
         self.declare_parameter("run_id", "")
         self.declare_parameter("stats_path", "")
+        # a JSON object of strings: what ran (the graph writes it; bags/writer.py custom_data)
+        self.declare_parameter("custom_data", "{}")
         self.identity = RunIdentity(self.get_parameter("run_id").value)
         self.clock_gate = ClockGate(self.identity, proto.CLOCK_TOPIC)
         bag = self.get_parameter("bag").value
@@ -85,8 +87,14 @@ class RecorderNode(Node):
         unknown = [t for t in topics if t not in proto.TOPIC_TYPES]
         if unknown:
             raise ValueError(f"unknown topics {unknown}; the graph's topics are {list(proto.TOPIC_TYPES)}")
+        try:
+            custom_data = json.loads(self.get_parameter("custom_data").value)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"parameter custom_data must be a JSON object of strings: {e}") from None
+        if not isinstance(custom_data, dict):
+            raise ValueError("parameter custom_data must be a JSON object of strings")
         self.writer = BagWriter(bag, chunk_size=self.get_parameter("chunk_size").value,
-                                compression=self.get_parameter("compression").value)
+                                compression=self.get_parameter("compression").value, custom_data=custom_data)
         self.topics = topics
         self.ready_timeout_s = self.get_parameter("ready_timeout_s").value
         self.t_start = time.monotonic()

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 
 from cartpole_sim.bags.reader import BagReader, repair
 
-JSON_KEYS = ("topics", "duration_s", "episodes", "messages", "truncated")
+JSON_KEYS = ("topics", "duration_s", "episodes", "messages", "truncated")  # and "run": run_info()
 
 
 def repair_text(bag: str, report: dict) -> str:
@@ -36,6 +36,14 @@ def info_lines(info: dict) -> list[str]:
     return lines
 
 
+def run_lines(run: dict[str, str]) -> list[str]:
+    """The run's record (BagReader.run_info: controller, sensor, l0, its parameters) as lines."""
+    if not run:
+        return []
+    width = max(len(k) for k in run)
+    return ["run:"] + [f"  {k:<{width}}  {v}" for k, v in run.items()]
+
+
 def episode_lines(reader: BagReader) -> list[str]:
     """A line per recorded episode: its index, steps, end reason and frames."""
     return [f"  episode {ep.index}: {ep.steps} steps ({ep.reason}), {len(ep.stamp_ns)} frames"
@@ -51,8 +59,10 @@ def describe(bag: str, fix: bool = False, episodes: bool = False, json_line: boo
         yield repair_text(bag, repair(bag))
     reader = BagReader(bag)
     info = reader.info()
+    run = reader.run_info()
     yield from info_lines(info)
+    yield from run_lines(run)
     if episodes:
         yield from episode_lines(reader)
     if json_line:
-        yield json.dumps({k: info[k] for k in JSON_KEYS})
+        yield json.dumps({**{k: info[k] for k in JSON_KEYS}, "run": run})

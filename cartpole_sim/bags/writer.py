@@ -7,6 +7,10 @@ time and ``publish_time`` = the publisher's source timestamp. Messages are writt
 (1 MiB by default), so a writer killed mid-run leaves every completed chunk readable;
 ``close()`` writes the summary and metadata.yaml (also copied into the file as the
 ``rosbag2`` metadata record).
+
+``custom_data`` (string keys and values: the graph's controller, sensor, l0, delay, ...) goes into
+metadata.yaml's ``custom_data``, as rosbag2 keeps it, and also into a ``cartpole_run`` metadata
+record written when the file is opened, so a bag whose recorder was killed still says what ran.
 """
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ from mcap.writer import CompressionType, Writer
 
 from cartpole_sim.bags import msgdefs
 
+RUN_METADATA = "cartpole_run"  # the MCAP metadata record of the run's custom_data
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 ROS_DISTRO = "jazzy"
 
@@ -39,7 +44,7 @@ def bag_file_name(bag_dir: str, index: int = 0) -> str:
 
 
 def metadata_dict(file_name: str, topics: dict[str, dict], counts: dict[str, int],
-                  start_ns: int, end_ns: int) -> dict:
+                  start_ns: int, end_ns: int, custom_data: dict[str, str] | None = None) -> dict:
     """rosbag2_bagfile_information, version 9, for one MCAP file.
 
     topics: name -> {"type", "offered_qos_profiles" (list of dicts), "type_description_hash"}.
@@ -64,7 +69,7 @@ def metadata_dict(file_name: str, topics: dict[str, dict], counts: dict[str, int
         "relative_file_paths": [file_name],
         "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start},
                    "duration": {"nanoseconds": duration}, "message_count": total}],
-        "custom_data": {},
+        "custom_data": dict(custom_data or {}),
         "ros_distro": ROS_DISTRO,
     }}
 
@@ -81,12 +86,16 @@ def write_metadata(bag_dir: str, meta: dict) -> str:
 class BagWriter:
     """Writes serialized (CDR) messages into a new rosbag2 MCAP bag directory."""
 
-    def __init__(self, bag_dir: str, chunk_size: int = 1 << 20, compression: str = "none") -> None:
+    def __init__(self, bag_dir: str, chunk_size: int = 1 << 20, compression: str = "none",
+                 custom_data: dict[str, str] | None = None) -> None:
         if os.path.exists(os.path.join(bag_dir, "metadata.yaml")) or (
                 os.path.isdir(bag_dir) and any(f.endswith(".mcap") for f in os.listdir(bag_dir))):
             raise FileExistsError(f"bag {bag_dir} already exists; choose another name")
         if compression not in ("none", "zstd", "lz4"):
             raise ValueError(f"compression must be none, zstd or lz4, got {compression!r}")
+        custom_data = dict(custom_data or {})
+        if not all(isinstance(k, str) and isinstance(v, str) for k, v in custom_data.items()):
+            raise ValueError(f"custom_data maps strings to strings, got {custom_data!r}")
         os.makedirs(bag_dir, exist_ok=True)
         self.bag_dir = bag_dir
         self.file_name = bag_file_name(bag_dir)
@@ -96,6 +105,9 @@ class BagWriter:
                             compression={"none": CompressionType.NONE, "zstd": CompressionType.ZSTD,
                                          "lz4": CompressionType.LZ4}[compression])
         self._mcap.start(profile=Profile.ROS2, library="visual_cartpole")
+        self.custom_data = custom_data
+        if custom_data:
+            self._mcap.add_metadata(RUN_METADATA, custom_data)
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.topics: dict[str, dict] = {}
@@ -133,7 +145,8 @@ class BagWriter:
         self.end_ns = max(self.end_ns, int(log_time_ns))
 
     def metadata(self) -> dict:
-        return metadata_dict(self.file_name, self.topics, self.counts, self.start_ns or 0, self.end_ns)
+        return metadata_dict(self.file_name, self.topics, self.counts, self.start_ns or 0, self.end_ns,
+                             self.custom_data)
 
     def close(self) -> str:
         """Finish the MCAP file and write metadata.yaml; returns its path."""

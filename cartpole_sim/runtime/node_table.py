@@ -5,6 +5,7 @@ launch/cartpole.launch.py (which hands the same commands to ros2 launch).
 """
 from __future__ import annotations
 
+import json
 import os
 import sys
 from dataclasses import dataclass, field
@@ -82,6 +83,18 @@ def _yaml_list(items) -> str:
     return "[" + ",".join(f"'{i}'" for i in items) + "]"
 
 
+def run_description(spec: GraphSpec) -> dict[str, str]:
+    """What a bag of this graph records about its run (the recorder's custom_data): the cell,
+    the mode, the seed, and each controller parameter as ``controller.<name>`` (a delay, a
+    controller file, a probe), all as strings, as rosbag2's custom_data keeps them."""
+    d = {"controller": spec.controller, "sensor": spec.sensor, "fixation": repr(float(spec.fixation)),
+         "pole_model": spec.pole_model, "mode": spec.mode, "episodes": str(int(spec.episodes)),
+         "seed": str(int(spec.seed))}
+    d.update({f"controller.{k}": json.dumps(v) if not isinstance(v, str) else v
+              for k, v in spec.controller_params.items()})
+    return d
+
+
 def graph_images(spec: GraphSpec) -> str:
     return spec.images or SENSOR_IMAGES[spec.sensor]
 
@@ -151,7 +164,8 @@ def node_commands(spec: GraphSpec, workdir: str, run_id: str = "") -> dict[str, 
         sim["recorders"] = 1
         cmds["recorder"] = py + ["cartpole_sim.bags.recorder_node"] + _params(
             {"bag": os.path.abspath(spec.bag), "chunk_size": int(spec.bag_chunk_size), "run_id": run_id,
-             "stats_path": os.path.join(workdir, "recorder_stats.json")}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
+             "stats_path": os.path.join(workdir, "recorder_stats.json"),
+             "custom_data": json.dumps(run_description(spec))}) + ["-p", "topics:=" + _yaml_list(graph_topics(spec))]
     if spec.live:
         # Started before the sim, like the recorder, but no recorder: no acks, no flow control,
         # and none of the readers the sim or perception wait for at start (it reads their
