@@ -90,6 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="W: the actor's newest-sample features are the derivatives of a cubic least-squares "
                          "fit to the newest W estimates (z_features.py; for noisy perception: 32 for the RGB "
                          "cells, README); 0 (default): stride-1 backward differences")
+    ap.add_argument("--delay", type=int, default=0, metavar="PERIODS",
+                    help="train for a pipeline this many control periods late (the controller node's `delay`; "
+                         "each episode starts with that many steps of 0 N); the policy's name ends in _dD "
+                         "(default 0)")
     ap.add_argument("--transfer-from", choices=SENSORS,
                     help="train nothing: ship that sensor's policy of the same l0 as this cell's, after "
                          "evaluating it with this cell's perception (the .json records both)")

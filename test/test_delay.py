@@ -60,6 +60,15 @@ def test_the_augmented_model_is_z_to_the_minus_d_times_the_plant(d):
     assert np.array_equal(delay_augment(G.A, G.B, G.C, 0)[0], np.asarray(G.A))
 
 
+def test_a_controller_with_feedthrough_delays_its_feedthrough_too():
+    K = control.ss([[0.5]], [[1.0]], [[2.0]], [[3.0]], 0.02)  # D = 3: answers at once
+    Kd = limits.delayed(K, 2)
+    assert float(np.asarray(Kd.D)[0, 0]) == 0.0
+    for w in (0.01, 0.5, 2.0):
+        zk = np.exp(1j * w)
+        assert complex(Kd(zk)) == pytest.approx(complex(K(zk)) * zk ** -2, rel=1e-9)
+
+
 def test_the_zoh_cartpole_reaches_its_output_one_period_late_and_euler_later():
     assert limits.relative_degree(limits.discrete_plant(0.7)) == 1
     assert limits.relative_degree(limits.discrete_plant(0.7, discretization="euler")) == 2
@@ -178,3 +187,43 @@ def test_in_realtime_the_delay_holds_and_ros2_param_reads_it(tmp_path, domain_id
     assert len(out["r"]["results"]) == 2, out
     for e in BagReader(str(bag)).episodes():
         assert e.u[0] == 0.0 and np.any(e.u[1:] != 0.0)
+
+
+def test_the_training_env_with_delay_shows_the_policy_what_the_deployed_node_gives_it():
+    """ZHistoryEnv(delay=d): d steps of 0 N at the start, then each observation's newest z is
+    the estimate of d frames before; the deployed DelayedController around a controller that
+    reads the same newest z answers with the same forces from the same start."""
+    from cartpole_control.sac.z_history_env import ZHistoryEnv, newest_z
+    from cartpole_sim.plant.simulation import Simulation
+
+    d, start = 3, np.array([0.01, 0.0, 0.02, 0.0])
+    env = ZHistoryEnv("true", 0.9, delay=d)
+    sim = Simulation(fixation_m=0.9)
+    try:
+        obs, _ = env.reset(options={"state": start})
+        seen = [newest_z(obs)]
+        assert env.sim.steps == d and np.all(obs == obs[-1])  # one estimate so far (frame 0's), padded
+        rng = np.random.default_rng(0)
+        actions = rng.uniform(-1, 1, 30)
+        for a in actions:
+            obs, *_ = env.step([a])
+            seen.append(newest_z(obs))
+        # the same episode in the sim directly: 0 N for d frames, then the actions
+        sim.start_episode(start)
+        z = [sim.observe().z_m]
+        for u in [0.0] * d + list(10.0 * actions):
+            sim.step(u)
+            z.append(sim.observe().z_m)
+        assert np.allclose(seen, np.asarray(z[:len(seen)], np.float32), atol=1e-7)
+    finally:
+        env.close()
+        sim.close()
+
+
+def test_a_delayed_training_config_names_its_policy_and_flags():
+    from cartpole_control.sac.training import TrainingConfig
+
+    c = TrainingConfig(delay=2)
+    assert c.variant("true") == "_d2" and "--delay 2" in c.flags()
+    with pytest.raises(ValueError):
+        TrainingConfig(delay=-1)

@@ -47,6 +47,7 @@ from cartpole_sim.cells import DEFAULT_POLE_MODEL, PLANT_SUFFIX, cell_name, chec
 from cartpole_sim.plant.model import CartpoleParams
 
 from cartpole_control.sac import episode_log
+from cartpole_control.evaluation.delay import DelayedController
 from cartpole_control.evaluation.rollout import evaluate
 from cartpole_control.sac.policy import load_sac, DEFAULT_FORCES, POLICY_DIR, SHIPPED_FORCES, SacController, observation_name
 from cartpole_control.sac.networks import ALPHA, APPENDIX_F, NET_ARCH, make_sac
@@ -86,6 +87,7 @@ class TrainingConfig:
     actor_input: str = "differences"  # "differences" (shipped) or "raw" (the history / its spread)
     forces: int = DEFAULT_FORCES  # K: the actor also reads the last K forces it sent
     feature_window: int = 0  # W: the actor's basis smooths over the newest W estimates (0: stride-1)
+    delay: int = 0  # [periods] the pipeline answers this late (z_history_env, evaluation/delay.py)
     pole_model: str = DEFAULT_POLE_MODEL
     out_dir: str = POLICY_DIR  # where the policy, its metadata, log and curve go
     data_dir: str = DATA_DIR  # where each run's checkpoints and episode log go
@@ -93,6 +95,8 @@ class TrainingConfig:
     def __post_init__(self) -> None:
         if self.forces < 0:
             raise ValueError("--forces must be >= 0")
+        if self.delay < 0:
+            raise ValueError("--delay must be >= 0 periods")
         if self.steps < 1 or self.max_episodes < 1 or self.checkpoint_every < 1 or self.scale_steps < 2:
             raise ValueError("--steps, --max-episodes and --checkpoint-every must be >= 1, --scale-steps >= 2")
         if self.critic not in ("state", "z"):
@@ -121,12 +125,13 @@ class TrainingConfig:
             ([] if self.actor_input == "differences" else ["_raw"])
         reference = DEFAULT_FORCES if sensor is None else SHIPPED_FORCES[sensor]
         parts += [f"_u{self.forces}"] if self.forces != reference else []
+        parts += [f"_d{self.delay}"] if self.delay else []
         return "".join(parts) + PLANT_SUFFIX[self.pole_model]
 
     def flags(self) -> str:
         """The scripts/train_sac.py flags that name this config's files (those not at default)."""
         default = TrainingConfig()
-        out = [f"--{f.replace('_', '-')} {getattr(self, f)}" for f in ("critic", "actor_input", "forces", "pole_model")
+        out = [f"--{f.replace('_', '-')} {getattr(self, f)}" for f in ("critic", "actor_input", "forces", "delay", "pole_model")
                if getattr(self, f) != getattr(default, f)]
         out += [f"--out-dir {self.out_dir}"] if os.path.abspath(self.out_dir) != os.path.abspath(POLICY_DIR) else []
         return " ".join(out)
@@ -161,16 +166,19 @@ class Validation:
     ``estimator``: share the training env's perception instead of loading it again."""
 
     def __init__(self, sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL, seed: int = 0,
-                 estimator=None, episodes: int = EVAL_EPISODES) -> None:
+                 estimator=None, episodes: int = EVAL_EPISODES, delay: int = 0) -> None:
         self.env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=pole_model), estimator=estimator)
         self.env.sim.seed(seed + EVAL_SEED_OFFSET)
         self.episodes = episodes
+        self.delay = delay  # the policy answers this many periods late, as deployed (DelayedController)
 
     def __call__(self, policy) -> dict:
         """rollout.evaluate's score (mean_reward, success_rate, episodes, p25, p50, p75, stderr;
         not the per-episode rewards) of `policy`: an SB3 SAC model, run as the node runs it
         (SacController), or any controller with reset() and act(z [m]) -> force [N]."""
         ctrl = SacController(policy) if isinstance(policy, SAC) else policy
+        if self.delay:
+            ctrl = DelayedController(ctrl, self.delay)
         ev = evaluate(self.env.sim, ctrl, self.env.estimator, self.episodes)
         return {k: v for k, v in ev.items() if k != "rewards"}
 
@@ -336,7 +344,7 @@ def policy_metadata(sensor: str, fixation_m: float, config: TrainingConfig, comm
     critics = ("sim state (h, h', theta, theta') -> 256-256 ReLU (training only)" if config.critic == "state"
                else "the actor's input layer on the z history -> 256-256 ReLU")
     return {"sensor": sensor, "fixation": fixation_m, "pole_model": config.pole_model, "seed": config.seed,
-            "command": command, "observation": observation_name(forces),
+            "command": command, "observation": observation_name(forces), "delay": config.delay,
             "budget": {"env_steps": config.steps, "max_episodes": config.max_episodes},
             "early_stopping": {"eval_trigger": config.eval_trigger, "stop_at": int(STOP_AT),
                                "eval_episodes": EVAL_EPISODES},
@@ -357,11 +365,13 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
     summary {fixation, sensor, env_steps, episodes, wall_s, mean_reward, success_rate}."""
     cell_dir = run_dir(sensor, fixation_m, config)
     os.makedirs(cell_dir, exist_ok=True)
-    z_env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=config.pole_model), forces=config.forces)
+    z_env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=config.pole_model), forces=config.forces,
+                        delay=config.delay)
     env, validation = WithState(z_env), None
     try:
         model = load_or_create_model(sensor, z_env, env, cell_dir, config)
-        validation = Validation(sensor, fixation_m, config.pole_model, config.seed, estimator=z_env.estimator)
+        validation = Validation(sensor, fixation_m, config.pole_model, config.seed, estimator=z_env.estimator,
+                                delay=config.delay)
         cb = Progress(cell_dir, config.steps, config.max_episodes, config.checkpoint_every, validation,
                       model.num_timesteps, config.eval_trigger)
         remaining = config.steps - model.num_timesteps

@@ -8,8 +8,16 @@ FixationEstimator as the perception node (true z, or the shipped depth / RGB CNN
 images), so what is trained is what the graph deploys. Action: a in [-1, 1], force = 10 a N
 (SB3's SAC squashes to [-1, 1]); reward 1 per step survived (a failing step earns 0);
 terminated at |h| > 0.6 m or |theta| > 15 deg, truncated at 500 steps.
+
+With ``delay`` d > 0 the pipeline answers d periods late, as the controller node's ``delay``
+parameter makes it (evaluation/delay.py): the observation after frame k holds the estimates up
+to frame k - d. An episode starts with d steps of 0 N (nothing has been measured yet; they earn
+no reward, though the sim counts them, as the graph does), so the policy's first action is the
+one the deployed DelayedController asks of it at frame d.
 """
 from __future__ import annotations
+
+from collections import deque
 
 import gymnasium as gym
 import numpy as np
@@ -28,9 +36,13 @@ class ZHistoryEnv(gym.Env):
 
     def __init__(self, sensor: str = "true", fixation_m: float = 1.0, history: int = HISTORY,
                  params: CartpoleParams = CartpoleParams(), estimator: FixationEstimator | None = None,
-                 forces: int = 0) -> None:
+                 forces: int = 0, delay: int = 0) -> None:
         if forces < 0:
             raise ValueError(f"forces must be >= 0, got {forces}")
+        if isinstance(delay, bool) or int(delay) != delay or delay < 0:
+            raise ValueError(f"delay must be a whole number of periods >= 0, got {delay!r}")
+        self.delay = int(delay)
+        self.pending: deque = deque()  # estimates not yet delivered (the newest delay of them)
         self.sim = Simulation(params, fixation_m, render=() if sensor == "true" else (sensor,))
         self.estimator = estimator or FixationEstimator(sensor, fixation_m)
         self.history = ZHistory(history)
@@ -41,8 +53,13 @@ class ZHistoryEnv(gym.Env):
         self.observation_space = z_space if not forces else spaces.Dict(
             {"z": z_space, "u": spaces.Box(-1.0, 1.0, shape=(forces,), dtype=np.float32)})
 
-    def _observe(self):
-        z = self.history.push(self.estimator.from_frame(self.sim.observe())).copy()
+    def _measure(self):
+        """The estimate delivered now: the one of `delay` frames ago (None before frame delay)."""
+        self.pending.append(self.estimator.from_frame(self.sim.observe()))
+        return self.pending.popleft() if len(self.pending) > self.delay else None
+
+    def _observe(self, z_m: float):
+        z = self.history.push(z_m).copy()
         return z if self.forces is None else {"z": z, "u": self.forces.buf.copy()}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -52,8 +69,18 @@ class ZHistoryEnv(gym.Env):
         self.history.clear()
         if self.forces is not None:
             self.forces.clear()
-        self.sim.start_episode(None if options is None else options.get("state"))
-        return self._observe(), {}
+        state = None if options is None else options.get("state")
+        while True:
+            self.pending.clear()
+            self.sim.start_episode(state)
+            z = self._measure()
+            ended = None
+            while z is None and ended is None:  # the first `delay` frames: 0 N (module docstring)
+                ended = self.sim.step(0.0)
+                z = self._measure()
+            if ended is None:
+                return self._observe(z), {}
+            state = None  # fell before the first measurement arrived: draw another start
 
     def step(self, action):
         a = float(np.clip(np.asarray(action, np.float64).reshape(-1)[0], -1.0, 1.0))
@@ -61,7 +88,7 @@ class ZHistoryEnv(gym.Env):
         reason = self.sim.step(self.force_scale_n * a)
         if self.forces is not None:
             self.forces.push(a)
-        obs = self._observe()
+        obs = self._observe(self._measure())
         info = {"steps": self.sim.steps}
         if reason is not None:
             info["end_reason"] = reason

@@ -41,20 +41,27 @@ from cartpole_control.sysid.linear_model import LinearModel
 PAPER_EPSILON = {"true": 5e-3, "depth": 1e-6, "rgb": 1e-6}  # Appendix E (Controller Synthesis Experimental Procedure)
 
 
-def generalized_plant(model: LinearModel, epsilon: float, noise_weight: float = 1.0) -> control.StateSpace:
+def generalized_plant(model: LinearModel, epsilon: float, noise_weight: float = 1.0,
+                      weighted_states: int | None = None) -> control.StateSpace:
     """P with inputs [w_x (n), w_y (1), u (1)] and outputs [x (n), eps u (1), y (1)];
-    noise_weight is nu, the gain of w_y into y."""
+    noise_weight is nu, the gain of w_y into y. With weighted_states m, w_x and the regulated x
+    are the model's first m states only (a delayed model's plant states, not its register of
+    past forces: LinearModel.with_input_delay)."""
     if not epsilon > 0:
         raise ValueError(f"epsilon must be positive, got {epsilon!r}")
     if not noise_weight > 0:
         raise ValueError(f"noise_weight must be positive, got {noise_weight!r}")
     A, B, C = model.A, model.B, model.C
     n = A.shape[0]
-    B1 = np.hstack([np.eye(n), np.zeros((n, 1))])
-    C1 = np.vstack([np.eye(n), np.zeros((1, n))])
-    D11 = np.zeros((n + 1, n + 1))
-    D12 = np.vstack([np.zeros((n, 1)), [[epsilon]]])
-    D21 = np.hstack([np.zeros((1, n)), [[float(noise_weight)]]])
+    m = n if weighted_states is None else int(weighted_states)
+    if not 0 < m <= n:
+        raise ValueError(f"weighted_states must be in [1, {n}], got {weighted_states!r}")
+    E = np.eye(n)[:, :m]  # the weighted states
+    B1 = np.hstack([E, np.zeros((n, 1))])
+    C1 = np.vstack([E.T, np.zeros((1, n))])
+    D11 = np.zeros((m + 1, m + 1))
+    D12 = np.vstack([np.zeros((m, 1)), [[epsilon]]])
+    D21 = np.hstack([np.zeros((1, m)), [[float(noise_weight)]]])
     return control.ss(A, np.hstack([B1, B]), np.vstack([C1, C]),
                       np.block([[D11, D12], [D21, np.zeros((1, 1))]]), model.dt_s)
 
@@ -97,14 +104,15 @@ def lft_lower(P: control.StateSpace, K: control.StateSpace) -> control.StateSpac
 
 
 def synthesize(model: LinearModel, epsilon: float, gamma_max: float = 1e8,
-               iterations: int = 40, rtol: float = 1e-3, noise_weight: float = 1.0) -> HinfDesign:
+               iterations: int = 40, rtol: float = 1e-3, noise_weight: float = 1.0,
+               weighted_states: int | None = None) -> HinfDesign:
     """The discrete-time H-infinity controller for `model`, gamma bisected (bounded time).
 
     An upper gamma is found on the grid 1e2, 1e3, ... gamma_max (SB10DD can fail from poor
     conditioning at very large gamma as well as at too small a one), then bisected.
     """
     t0 = time.perf_counter()
-    P = generalized_plant(model, epsilon, noise_weight)
+    P = generalized_plant(model, epsilon, noise_weight, weighted_states)
 
     def achieved(gamma: float):
         K = _sb10dd(P, gamma)

@@ -95,9 +95,9 @@ def relative_degree(sys: control.StateSpace, tol: float = 1e-12) -> int:
 
 
 def delayed(sys: control.StateSpace, periods: int) -> control.StateSpace:
-    """z^-d sys: the same discrete system driven d periods late (sysid/linear_model.delay_augment)."""
-    A, B, C = delay_augment(sys.A, sys.B, sys.C, periods)
-    return control.ss(A, B, C, np.asarray(sys.D, float), sys.dt)
+    """z^-d sys: the same discrete system driven d periods late (sysid/linear_model.delay_augment;
+    a controller's feedthrough D goes onto the oldest input)."""
+    return control.ss(*delay_augment(sys.A, sys.B, sys.C, periods, D=sys.D), sys.dt)
 
 
 def sampled_bound(poles, zeros, relative_degree: int, delay: int = 0) -> float:

@@ -23,14 +23,7 @@ import control
 import numpy as np
 
 from cartpole_control.synthesis.hinf_synthesis import closed_loop, hinf_norm, is_stable
-
-
-def delayed(K: control.StateSpace, periods: int) -> control.StateSpace:
-    """K followed by `periods` samples of delay (z^-d K)."""
-    if periods == 0:
-        return K
-    d = control.ss(np.eye(periods, k=-1), np.eye(periods, 1), np.eye(1, periods, periods - 1), 0, K.dt)
-    return control.series(K, d)
+from cartpole_control.synthesis.limits import delayed  # z^-d K
 
 
 def _stable(plant, K, scale: float = 1.0, periods: int = 0) -> bool:

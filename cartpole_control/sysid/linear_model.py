@@ -36,7 +36,7 @@ class LinearModel:
     def with_input_delay(self, periods: int) -> "LinearModel":
         """The model of the same plant driven d periods late, z^-d P: d more states, a shift
         register on the force (delay_augment)."""
-        A, B, C = delay_augment(self.A, self.B, self.C, periods)
+        A, B, C, _ = delay_augment(self.A, self.B, self.C, periods, D=np.zeros((self.C.shape[0], self.B.shape[1])))
         return LinearModel(A, B, C, self.dt_s, self.method, {**self.provenance, "input_delay": int(periods)})
 
     def to_dict(self) -> dict:
@@ -59,16 +59,20 @@ class LinearModel:
             return cls.from_dict(json.load(f))
 
 
-def delay_augment(A: np.ndarray, B: np.ndarray, C: np.ndarray, periods: int) -> tuple[np.ndarray, ...]:
-    """(A, B, C) of x+ = A x + B u_{k-d}, y = C x, in the state [x; u_{k-1}; ...; u_{k-d}]:
-    the input delayed d whole periods (for a SISO plant the same transfer function z^-d P as a
-    delayed output). d = 0 returns the matrices as they are."""
-    if int(periods) != periods or periods < 0:
+def delay_augment(A: np.ndarray, B: np.ndarray, C: np.ndarray, periods: int,
+                  D: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """(A, B, C) of x+ = A x + B u_{k-d}, y = C x (+ D u_{k-d}), in the state
+    [x; u_{k-1}; ...; u_{k-d}]: the input delayed d whole periods (for a SISO system the same
+    transfer function z^-d P as a delayed output). With D given, returns (A, B, C, D) with the
+    feedthrough moved onto the oldest force (the new D is 0 for d >= 1). d = 0 returns the
+    matrices as they are."""
+    if isinstance(periods, bool) or int(periods) != periods or periods < 0:
         raise ValueError(f"delay must be a whole number of periods >= 0, got {periods!r}")
     A, B, C = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C))
     d, n, m = int(periods), A.shape[0], B.shape[1]
+    D = np.zeros((C.shape[0], m)) if D is None else np.atleast_2d(np.asarray(D, float))
     if d == 0:
-        return A, B, C
+        return (A, B, C) if D is None else (A, B, C, D)
     Ad = np.zeros((n + d * m, n + d * m))
     Ad[:n, :n] = A
     Ad[:n, n + (d - 1) * m:] = B  # the oldest force in the register drives the plant
@@ -76,4 +80,5 @@ def delay_augment(A: np.ndarray, B: np.ndarray, C: np.ndarray, periods: int) -> 
         Ad[n + i * m:n + (i + 1) * m, n + (i - 1) * m:n + i * m] = np.eye(m)
     Bd = np.zeros((n + d * m, m))
     Bd[n:n + m] = np.eye(m)
-    return Ad, Bd, np.hstack([C, np.zeros((C.shape[0], d * m))])
+    Cd = np.hstack([C, np.zeros((C.shape[0], (d - 1) * m)), D])
+    return Ad, Bd, Cd, np.zeros_like(D)
