@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="cells (default: true z at l0 1.0 0.9 0.8 0.7 and depth at 1.0)")
     ap.add_argument("--delays", type=int, nargs="+", default=None, help="delays [periods] (default 0 1 2 3 5)")
     ap.add_argument("--episodes", type=int, default=40, help="in-process episodes per (cell, d, controller)")
+    ap.add_argument("--choice-episodes", type=int, default=20,
+                    help="episodes scoring each epsilon of the delay-aware H-infinity synthesis (default 20)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the episodes' initial states")
     ap.add_argument("--graph-episodes", type=int, default=20,
                     help="episodes of each graph check (delay_graph.PICKS; 0: skip)")
@@ -53,8 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    if a.episodes < 2 or a.graph_episodes < 0:
-        ap.error("--episodes must be >= 2 and --graph-episodes >= 0")
+    if a.episodes < 2 or a.graph_episodes < 0 or a.choice_episodes < 1:
+        ap.error("--episodes must be >= 2, --choice-episodes >= 1 and --graph-episodes >= 0")
     if a.delays and min(a.delays) < 0:
         ap.error("--delays must be >= 0")
     from tqdm import tqdm
@@ -67,9 +69,11 @@ def main(argv=None) -> int:
     command = "python scripts/delay_study.py " + " ".join(shlex.quote(x) for x in (argv or sys.argv[1:]))
     bounds = ds.bound_rows(sorted({l0 for _, l0 in cells}, reverse=True), delays)
     rows = []
-    with tqdm(total=len(cells) * len(delays) * len(ds.CONTROLLERS), desc="delay study", unit="row") as bar:
+    total = sum(3 + bool(d and ds.retrained_policy(s, l0, d)) for s, l0 in cells for d in delays)
+    with tqdm(total=total, desc="delay study", unit="row") as bar:
         for sensor, l0 in cells:
-            rows += ds.cached_cell_rows(a.store, sensor, l0, delays, a.episodes, a.seed, progress=bar)
+            rows += ds.cached_cell_rows(a.store, sensor, l0, delays, a.episodes, a.seed, progress=bar,
+                                         choice_episodes=a.choice_episodes)
     graph = graph_rows(a.store, a.graph_episodes, a.seed) if a.graph_episodes else []
     ds.write_report(bounds, rows, graph, a.out, command.strip())
     print(f"wrote {os.path.join(a.out, 'delay.md')}")

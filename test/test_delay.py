@@ -227,3 +227,56 @@ def test_a_delayed_training_config_names_its_policy_and_flags():
     assert c.variant("true") == "_d2" and "--delay 2" in c.flags()
     with pytest.raises(ValueError):
         TrainingConfig(delay=-1)
+
+
+@pytest.mark.slow  # 1-2 minutes on 2 quiet cores: run with -m slow
+def test_the_delay_study_writes_its_report_and_limits_json_gets_the_delay_entries(tmp_path):
+    """scripts/delay_study.py on one cell and two delays (few episodes): delay.{json,md,png}, and
+    the limits report beside it rewritten with limits.json's "delay" entries in issue 34's shape."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+
+    root = __import__("os").path.dirname(__import__("os").path.dirname(__import__("os").path.abspath(__file__)))
+    shutil.copy(f"{root}/reports/limits/limits.json", tmp_path / "limits.json")
+    p = subprocess.run([sys.executable, f"{root}/scripts/delay_study.py", "--cells", "true:0.9", "--delays", "0", "1",
+                        "--episodes", "2", "--choice-episodes", "1", "--graph-episodes", "0", "--out", str(tmp_path), "--store",
+                        str(tmp_path / "store")], capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    saved = json.loads((tmp_path / "delay.json").read_text())
+    assert {(r["delay"], r["controller"]) for r in saved["cells"]} >= {(d, c) for d in (0, 1)
+                                                                        for c in ("sac", "hinf", "hinf_delay_aware")}
+    assert [b["delay"] for b in saved["bounds"]] == [0, 1] and saved["bounds"][1]["bound"] > saved["bounds"][0]["bound"]
+    limits = json.loads((tmp_path / "limits.json").read_text())
+    keys = {"sensor", "l0", "controller", "delay", "retrained", "mean_reward", "success_rate", "bound"}
+    assert limits["delay"] and all(set(e) == keys for e in limits["delay"])
+    assert {e["controller"] for e in limits["delay"]} <= {"sac", "hinf"}
+    assert "## Delay as a second limit" in (tmp_path / "limits.md").read_text()
+    assert (tmp_path / "delay.png").stat().st_size > 0 and "| 0.9 | 1 |" in (tmp_path / "delay.md").read_text()
+    # the rows were kept: a rerun reuses them
+    assert list((tmp_path / "store").glob("rows_true_l0_0.90_*.json"))
+
+
+def test_limits_json_takes_the_delay_entries_in_issue_34s_shape_and_keeps_them_on_a_rewrite(tmp_path):
+    """The delay study's rows become limits.json's "delay" entries (SAC and H-infinity, retrained or
+    not); rewriting the limits report without new entries keeps them."""
+    import json
+    import os
+    import shutil
+
+    from cartpole_control.studies import delay_study, local_loops
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    shutil.copy(os.path.join(root, "reports", "limits", "limits.json"), tmp_path / "limits.json")
+    rows = [{"sensor": "true", "l0": 0.8, "delay": 2, "controller": c, "bound": 3.37, "mean_reward": m,
+             "success_rate": m / 500, "stderr": 1.0} for c, m in (("sac", 27.0), ("hinf", 390.0),
+                                                                  ("hinf_delay_aware", 36.8), ("sac_retrained", 100.0))]
+    entries = delay_study.limits_entries(rows)
+    assert [(e["controller"], e["retrained"]) for e in entries] == [("sac", False), ("hinf", False), ("hinf", True),
+                                                                    ("sac", True)]
+    local_loops.with_delay(str(tmp_path), entries)
+    saved = json.loads((tmp_path / "limits.json").read_text())
+    assert saved["delay"] == entries and "| true | 0.8 | 2 | 3.37 | hinf | yes | 36.8 |" in (tmp_path / "limits.md").read_text()
+    local_loops.write_report(saved["cells"], saved["long_horizon"], str(tmp_path), saved["command"], saved["graph"])
+    assert json.loads((tmp_path / "limits.json").read_text())["delay"] == entries

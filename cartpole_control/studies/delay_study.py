@@ -38,6 +38,7 @@ from cartpole_control.evaluation.delay import DelayedController
 from cartpole_control.evaluation.rollout import evaluate
 from cartpole_control.sac.linearization import local_controller
 from cartpole_control.sac.policy import SacController, policy_path
+from cartpole_control.sac.training import TrainingConfig, policy_stem
 from cartpole_control.synthesis.design import EVAL_SEED
 from cartpole_control.synthesis.hinf import HinfController, best_controller_path
 from cartpole_control.synthesis.hinf_synthesis import closed_loop, hinf_norm, is_stable, synthesize
@@ -47,7 +48,10 @@ from cartpole_control.sysid.linear_model import LinearModel
 
 DELAYS = (0, 1, 2, 3, 5)  # [control periods of 20 ms]
 CELLS = (("true", 1.0), ("true", 0.9), ("true", 0.8), ("true", 0.7), ("depth", 1.0))
-CONTROLLERS = ("sac", "hinf", "hinf_delay_aware")
+CONTROLLERS = ("sac", "hinf", "hinf_delay_aware", "sac_retrained")  # the last where a _dD policy exists
+# limits.json's "delay" entries: (controller, retrained) of each study controller
+LIMITS_NAME = {"sac": ("sac", False), "sac_retrained": ("sac", True), "hinf": ("hinf", False),
+               "hinf_delay_aware": ("hinf", True)}
 EPSILONS = (1e-3, 1e-2, 1e-1, 1.0, 10.0)  # the delay-aware synthesis' candidates (with the shipped one)
 CHOICE_EPISODES = 20
 
@@ -69,7 +73,8 @@ def bound_rows(fixations=(1.0, 0.9, 0.8, 0.7), delays=DELAYS, pole_model: str = 
 
 
 def delay_aware_hinf(sensor: str, l0: float, d: int, pole_model: str = "point_mass",
-                     estimator: FixationEstimator | None = None) -> tuple[control.StateSpace, dict]:
+                     estimator: FixationEstimator | None = None,
+                     choice_episodes: int = CHOICE_EPISODES) -> tuple[control.StateSpace, dict]:
     """H-infinity on the cell's shipped model with d periods of input delay in it (nu of the
     shipped record; epsilon the best of EPSILONS and the shipped one by the in-process score of
     the delayed loop on CHOICE_EPISODES scoring episodes); returns the controller and its record."""
@@ -92,7 +97,7 @@ def delay_aware_hinf(sensor: str, l0: float, d: int, pole_model: str = "point_ma
         sim = Simulation(params, fixation_m=l0, seed=EVAL_SEED, render=() if sensor == "true" else (sensor,))
         try:
             got = evaluate(sim, DelayedController(HinfController(K.A, K.B, K.C, K.D, params.force_limit_n), d),
-                           est, CHOICE_EPISODES)["mean_reward"]
+                           est, choice_episodes)["mean_reward"]
         finally:
             sim.close()
         tried.append((got, -eps, design))
@@ -105,16 +110,27 @@ def delay_aware_hinf(sensor: str, l0: float, d: int, pole_model: str = "point_ma
 
 
 def linear_controllers(sensor: str, l0: float, d: int, pole_model: str = "point_mass",
-                       estimator: FixationEstimator | None = None) -> dict:
+                       estimator: FixationEstimator | None = None, choice_episodes: int = CHOICE_EPISODES) -> dict:
     """name -> (the controller to run, its linear K for the loop figures): SAC (its local
     linearization for the figures), shipped H-infinity, delay-aware H-infinity."""
     dt = CartpoleParams(pole_model=pole_model).control_period_s
     sac = SacController.load(policy_path(sensor, l0, pole_model), pole_model=pole_model)
     h = HinfController.from_file(best_controller_path(sensor, l0, pole_model=pole_model), pole_model=pole_model)
-    Ka, rec = delay_aware_hinf(sensor, l0, d, pole_model, estimator)
-    return {"sac": (sac, local_controller(sac, dt).state_space(), {}),
-            "hinf": (h, control.ss(h.A, h.B, h.C, h.D, dt), {}),
-            "hinf_delay_aware": (HinfController(Ka.A, Ka.B, Ka.C, Ka.D, h.limit), Ka, rec)}
+    Ka, rec = delay_aware_hinf(sensor, l0, d, pole_model, estimator, choice_episodes)
+    out = {"sac": (sac, local_controller(sac, dt).state_space(), {}),
+           "hinf": (h, control.ss(h.A, h.B, h.C, h.D, dt), {}),
+           "hinf_delay_aware": (HinfController(Ka.A, Ka.B, Ka.C, Ka.D, h.limit), Ka, rec)}
+    retrained = retrained_policy(sensor, l0, d, pole_model) if d else None
+    if retrained is not None:
+        pol = SacController.load(retrained, pole_model=pole_model)
+        out["sac_retrained"] = (pol, local_controller(pol, dt).state_space(), {"policy": os.path.basename(retrained)})
+    return out
+
+
+def retrained_policy(sensor: str, l0: float, d: int, pole_model: str = "point_mass") -> str | None:
+    """The shipped-recipe policy trained with d periods of delay (train_sac.py --delay d), if any."""
+    path = policy_stem(sensor, l0, TrainingConfig(delay=d, pole_model=pole_model)) + ".zip"
+    return path if os.path.exists(path) else None
 
 
 def in_process(ctrl, sensor: str, l0: float, d: int, episodes: int, seed: int = 0,
@@ -130,7 +146,7 @@ def in_process(ctrl, sensor: str, l0: float, d: int, episodes: int, seed: int = 
 
 
 def cell_rows(sensor: str, l0: float, delays=DELAYS, episodes: int = 40, seed: int = 0,
-              pole_model: str = "point_mass", progress=None) -> list[dict]:
+              pole_model: str = "point_mass", progress=None, choice_episodes: int = CHOICE_EPISODES) -> list[dict]:
     """Per (d, controller): the delayed loop's figures on the true linearization and the
     in-process episodes' mean reward and success rate (the same `seed` for every row)."""
     params = CartpoleParams(pole_model=pole_model)
@@ -141,7 +157,7 @@ def cell_rows(sensor: str, l0: float, delays=DELAYS, episodes: int = 40, seed: i
     for d in delays:
         Gd = delayed(G, d)
         bound = sampled_bound(poles, zeros, relative_degree(G), d)
-        for name, (ctrl, K, rec) in linear_controllers(sensor, l0, d, pole_model, est).items():
+        for name, (ctrl, K, rec) in linear_controllers(sensor, l0, d, pole_model, est, choice_episodes).items():
             T = closed_loop(Gd, K)
             stable = is_stable(T)
             out = in_process(ctrl, sensor, l0, d, episodes, seed, pole_model, est)
@@ -155,13 +171,15 @@ def cell_rows(sensor: str, l0: float, delays=DELAYS, episodes: int = 40, seed: i
 
 
 def cached_cell_rows(store_dir: str, sensor: str, l0: float, delays=DELAYS, episodes: int = 40, seed: int = 0,
-                     pole_model: str = "point_mass", progress=None) -> list[dict]:
+                     pole_model: str = "point_mass", progress=None,
+                     choice_episodes: int = CHOICE_EPISODES) -> list[dict]:
     """cell_rows, kept in STORE/rows_<cell>.json once done: a rerun with the same cell, delays,
     episodes and seed reuses them (the shipped controller and policy files are in the key by
     name and size, so a reshipped one reruns)."""
     files = [best_controller_path(sensor, l0, pole_model=pole_model), policy_path(sensor, l0, pole_model)]
+    files += [p for p in (retrained_policy(sensor, l0, d, pole_model) for d in delays if d) if p]
     key = {"sensor": sensor, "l0": l0, "plant": pole_model, "delays": list(delays), "episodes": episodes,
-           "seed": seed, "files": {os.path.basename(f): os.path.getsize(f) for f in files}}
+           "seed": seed, "choice_episodes": choice_episodes, "files": {os.path.basename(f): os.path.getsize(f) for f in files}}
     path = os.path.join(store_dir, f"rows_{sensor}_l0_{l0:.2f}_{pole_model}.json")
     if os.path.exists(path):
         with open(path) as f:
@@ -170,7 +188,7 @@ def cached_cell_rows(store_dir: str, sensor: str, l0: float, delays=DELAYS, epis
             if progress is not None:
                 progress.update(len(saved["rows"]))
             return saved["rows"]
-    rows = cell_rows(sensor, l0, delays, episodes, seed, pole_model, progress)
+    rows = cell_rows(sensor, l0, delays, episodes, seed, pole_model, progress, choice_episodes)
     os.makedirs(store_dir, exist_ok=True)
     with open(path + ".tmp", "w") as f:
         json.dump({"key": key, "rows": rows}, f)
@@ -222,35 +240,60 @@ def report_lines(bounds: list[dict], rows: list[dict], graph: list[dict], comman
     return lines
 
 
-def reward_figure(rows: list[dict], path: str) -> None:
-    """Mean reward against d, one panel per cell, one line per controller."""
+def reward_figure(rows: list[dict], bounds: list[dict], path: str) -> None:
+    """Mean reward against d, one panel per cell, one line per controller; the sampled bound of
+    the cell's l0 against d on a second axis."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     cells = sorted({(r["sensor"], r["l0"]) for r in rows}, key=lambda c: (c[0] != "true", -c[1]))
-    fig, axes = plt.subplots(1, len(cells), figsize=(3.2 * len(cells), 3.0), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(cells), figsize=(3.3 * len(cells), 3.2), sharey=True, squeeze=False)
     for ax, (s, l0) in zip(axes[0], cells):
         for name in CONTROLLERS:
             pts = sorted((r["delay"], r["mean_reward"], r["stderr"]) for r in rows
                          if (r["sensor"], r["l0"], r["controller"]) == (s, l0, name))
             if pts:
                 d, m, se = map(np.array, zip(*pts))
-                ax.errorbar(d, m, yerr=se, marker="o", capsize=2, label=name)
-        ax.set_title(f"{s} z, l0 = {l0}")
+                ax.errorbar(d, m, yerr=se, marker="o", ms=3, capsize=2, label=name)
+        b = sorted((x["delay"], x["bound"]) for x in bounds if x["l0"] == l0)
+        if b:
+            twin = ax.twinx()
+            twin.plot(*zip(*b), "k--", lw=1, label="sampled bound")
+            twin.set_ylim(0, max(x["bound"] for x in bounds) * 1.1)
+            if (s, l0) == cells[-1]:
+                twin.set_ylabel("bound on ||T||inf")
+        ax.set_title(f"{s} z, l0 = {l0}", fontsize=9)
         ax.set_xlabel("delay d [periods]")
         ax.set_ylim(0, 520)
     axes[0][0].set_ylabel("mean reward")
-    axes[0][-1].legend(fontsize=7)
+    axes[0][0].legend(fontsize=6, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
+def limits_entries(rows: list[dict]) -> list[dict]:
+    """The rows as limits.json's "delay" entries (issue 34's schema)."""
+    out = []
+    for r in rows:
+        controller, retrained = LIMITS_NAME[r["controller"]]
+        out.append({"sensor": r["sensor"], "l0": r["l0"], "controller": controller, "delay": r["delay"],
+                    "retrained": retrained, "mean_reward": r["mean_reward"], "success_rate": r["success_rate"],
+                    "bound": r["bound"]})
+    return out
+
+
 def write_report(bounds, rows, graph, out_dir: str, command: str) -> None:
+    """delay.json, delay.md and delay.png in out_dir, and the delay entries into its limits report
+    (local_loops.with_delay) where there is one."""
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, "delay.json"), "w") as f:
         json.dump({"command": command, "bounds": bounds, "cells": rows, "graph": graph}, f, indent=1)
     with open(os.path.join(out_dir, "delay.md"), "w") as f:
         f.write("\n".join(report_lines(bounds, rows, graph, command)) + "\n")
-    reward_figure(rows, os.path.join(out_dir, "delay.png"))
+    reward_figure(rows, bounds, os.path.join(out_dir, "delay.png"))
+    if os.path.exists(os.path.join(out_dir, "limits.json")):
+        from cartpole_control.studies.local_loops import with_delay
+
+        with_delay(out_dir, limits_entries(rows))

@@ -171,12 +171,45 @@ def report_lines(rows: list[dict], long: list[dict]) -> list[str]:
     return lines
 
 
-def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str, graph: list[dict] = ()) -> None:
-    """limits.json ({"cells": rows, "long_horizon": long, "graph": graph}), limits.md and
-    limits.png (||T||_inf of each controller against the bound across l0, per plant and sensor)
-    in out_dir. graph: rows of the linearized policies run through the ROS graph (l0,
-    controller, episodes, mean_reward, success_rate, shipped_sac_mean_reward)."""
+def with_delay(out_dir: str, delay: list[dict]) -> None:
+    """Rewrite out_dir's limits report from its own limits.json with the delay study's entries
+    (studies/delay_study.py: limits.json's "delay" list and limits.md's delay section)."""
     import json
+
+    with open(os.path.join(out_dir, "limits.json")) as f:
+        saved = json.load(f)
+    write_report(saved["cells"], saved["long_horizon"], out_dir, saved["command"], saved.get("graph", []), delay)
+
+
+def delay_lines(delay: list[dict]) -> list[str]:
+    lines = ["", "## Delay as a second limit", "",
+             "The pipeline d periods late (the force at frame k answers frame k - d); bound: the sampled bound "
+             "|p|^(1 + d) x Theorem 1 (synthesis/limits.py). 'retrained': the SAC policy trained with the delay "
+             "(train_sac.py --delay), the H-infinity controller synthesized with the delay in its model. The "
+             "whole study, with the loop figures, the graph check and the figure: [delay.md](delay.md).", "",
+             "| sensor | l0 | d | bound | controller | retrained | mean reward | success |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in delay:
+        lines.append(f"| {r['sensor']} | {r['l0']:.1f} | {r['delay']} | {r['bound']:.2f} | {r['controller']} | "
+                     f"{'yes' if r['retrained'] else 'no'} | {r['mean_reward']:.1f} | {r['success_rate']:.2f} |")
+    return lines
+
+
+def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str, graph: list[dict] = (),
+                 delay: list[dict] | None = None) -> None:
+    """limits.json ({"cells": rows, "long_horizon": long, "graph": graph, "delay": delay}), limits.md
+    and limits.png (||T||_inf of each controller against the bound across l0, per plant and sensor)
+    in out_dir. graph: rows of the linearized policies run through the ROS graph (l0,
+    controller, episodes, mean_reward, success_rate, shipped_sac_mean_reward). delay: the delay
+    study's entries (sensor, l0, controller, delay, retrained, mean_reward, success_rate, bound);
+    None keeps those of the limits.json already there."""
+    import json
+
+    old = os.path.join(out_dir, "limits.json")
+    if delay is None and os.path.exists(old):
+        with open(old) as f:
+            delay = json.load(f).get("delay", [])
+    delay = list(delay or [])
 
     import matplotlib
     matplotlib.use("Agg")
@@ -184,7 +217,8 @@ def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str,
 
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, "limits.json"), "w") as f:
-        json.dump({"command": command, "cells": rows, "long_horizon": long, "graph": list(graph)}, f, indent=1)
+        json.dump({"command": command, "cells": rows, "long_horizon": long, "graph": list(graph), "delay": delay},
+                  f, indent=1)
     groups = sorted({(r["plant"], r["sensor"]) for r in rows})
     fig, axes = plt.subplots(1, len(groups), figsize=(3.2 * len(groups), 3.2), squeeze=False, sharey=True)
     for ax, (pm, sensor) in zip(axes[0], groups):
@@ -230,6 +264,8 @@ def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str,
         for r in graph:
             lines.append(f"| {r['l0']:.1f} | {r['controller']} | {r['episodes']} | {r['mean_reward']:.1f} | "
                          f"{r['success_rate']:.2f} |")
+    if delay:
+        lines += delay_lines(delay)
     lines.append("")
     with open(os.path.join(out_dir, "limits.md"), "w") as f:
         f.write("\n".join(lines))
