@@ -117,3 +117,19 @@ def test_report_only_reads_the_newest_stored_row_of_each_design_whatever_code_ma
     got, orders = pp.stored_rows(str(path), plan)
     assert [r["dataset"] for r in got] == [0, 1, 2] and got[0]["stable"] is True  # the newer row
     assert orders == [{"key": "o", "sensor": "true", "p": 20, "dataset": 0, "stable": True}]
+
+
+def test_the_report_checks_issue_31s_targets_from_its_entries():
+    """Per plant and pipeline: cells stable on >= 5 of 7, cells at or above the paper within 2 se,
+    and the paper's trends, from the entries alone."""
+    from cartpole_sim.experiments.paper_protocol import target_lines
+
+    def entry(sensor, l0, stable, median, paper):
+        return {"pole_model": "point_mass", "method": "arxhk_x", "sensor": sensor, "l0": l0,
+                "stable": [True] * stable + [False] * (7 - stable), "median_reward": median, "median_se": 1.0,
+                "paper_hinf": paper}
+
+    lines = target_lines([entry("true", 1.0, 7, 400.0, 380.4), entry("true", 0.9, 4, 100.0, 295.6)])
+    assert "stable on >= 5 of 7 datasets in 1 of 2 cells (not: true 0.9 (4/7))" in lines[0]
+    assert "at or above the paper within 2 se in 1 of 2 cells (below: true 0.9 (100.0 against 295.6))" in lines[1]
+    assert any("worse with lower l0: **held**" in x for x in lines)

@@ -235,6 +235,35 @@ def protocol_table(entries: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+def target_lines(entries: Sequence[dict]) -> list[str]:
+    """Issue 31's targets, checked per plant and pipeline from the entries: stable on at least 5
+    of 7 datasets in every cell; the median at or above the paper's H-infinity number within 2
+    standard errors in every cell; the paper's three trends (sweep_report.trends, the median as
+    the cell's mean and its se as the standard error)."""
+    from cartpole_sim.experiments.sweep_report import trends
+
+    lines = []
+    for pm, method in dict.fromkeys((e["pole_model"], e["method"]) for e in entries):
+        sel = [e for e in entries if (e["pole_model"], e["method"]) == (pm, method)]
+        stable = [e for e in sel if sum(e["stable"]) >= 5]
+        unstable = [f"{e['sensor']} {e['l0']:.1f} ({sum(e['stable'])}/{len(e['stable'])})" for e in sel
+                    if sum(e["stable"]) < 5]
+        vs = [e for e in sel if e["paper_hinf"] is not None]
+        below = [f"{e['sensor']} {e['l0']:.1f} ({e['median_reward']:.1f} against {e['paper_hinf']:.1f})" for e in vs
+                 if e["median_reward"] + 2 * e["median_se"] < e["paper_hinf"]]
+        lines += [f"- {pm.replace('_', ' ')}, `{method}`: stable on >= 5 of 7 datasets in {len(stable)} of "
+                  f"{len(sel)} cells" + (f" (not: {', '.join(unstable)})" if unstable else ""),
+                  f"  - at or above the paper within 2 se in {len(vs) - len(below)} of {len(vs)} cells"
+                  + (f" (below: {', '.join(below)})" if below else "")]
+        cells = [{"fixation": e["l0"], "sensor": e["sensor"], "controller": method, "pole_model": pm,
+                  "mean_reward": e["median_reward"], "stderr": e["median_se"]} for e in sel]
+        for t in trends(cells):
+            extra = f" ({'; '.join(t['exceptions'])})" if t["exceptions"] else ""
+            lines.append(f"  - {t['trend']}: **{'held' if t['held'] else 'did not hold'}** over {t['checked']} "
+                         f"comparisons{extra}")
+    return lines
+
+
 @dataclass
 class ProtocolPlan:
     """What scripts/paper_protocol.py was asked for."""
@@ -302,7 +331,9 @@ def write_report(entries: Sequence[dict], plan: ProtocolPlan, wall_s: float, ord
                     "of wall time summed over the controllers; a cell missing here has controllers not yet "
                     "run).") + "\n\n"
                  + "".join(f"- `{k}`: {PIPELINES[k].label}\n" for k in plan.pipelines) + "\n"
-                 + protocol_table(entries) + "\n" + choice)
+                 + protocol_table(entries) + "\n"
+                 + ("\n## Targets (issue 31)\n\n" + "\n".join(target_lines(entries)) + "\n" if entries else "")
+                 + choice)
     return path
 
 
