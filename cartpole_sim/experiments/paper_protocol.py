@@ -337,15 +337,20 @@ def write_report(entries: Sequence[dict], plan: ProtocolPlan, wall_s: float, ord
     return path
 
 
-def shipped_sweep(path: str = os.path.join(REPO_ROOT, "reports", "sweep", "results.json")
-                  ) -> Callable[[str, float, str], dict | None]:
-    """(sensor, l0, plant) -> the committed sweep's H-infinity record (our best shipped
-    controller of the cell), None where the sweep has none."""
-    try:
-        with open(path) as fh:
-            results = json.load(fh)
-    except OSError:
-        results = []
+SHIPPED_SWEEPS = (os.path.join(REPO_ROOT, "reports", "sweep", "results.json"),  # the point mass's Tab. 1
+                  os.path.join(REPO_ROOT, "reports", "plants", "rod", "results.json"))  # the rod's
+
+
+def shipped_sweep(paths=SHIPPED_SWEEPS) -> Callable[[str, float, str], dict | None]:
+    """(sensor, l0, plant) -> the committed sweeps' H-infinity record (our best shipped
+    controller of the cell), None where no sweep has one."""
+    results = []
+    for path in [paths] if isinstance(paths, str) else paths:
+        try:
+            with open(path) as fh:
+                results += json.load(fh)
+        except OSError:
+            pass
     table = {(r["sensor"], float(r["fixation"]), r.get("pole_model", DEFAULT_POLE_MODEL)): r
              for r in results if r["controller"] == "hinf"}
     return lambda s, f, pm: table.get((s, float(f), pm))
