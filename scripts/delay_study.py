@@ -12,6 +12,7 @@ cartpole_control/studies/delay_study.py; the graph check cartpole_sim/experiment
 
 Examples:
   python scripts/delay_study.py                                   # every cell, d = 0 1 2 3 5
+  python scripts/delay_study.py --episodes 30 --image-episodes 10 # as reports/limits/delay.md
   python scripts/delay_study.py --cells true:0.8 --delays 0 2 --episodes 10 --graph-episodes 0
 """
 from __future__ import annotations
@@ -42,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--episodes", type=int, default=40, help="in-process episodes per (cell, d, controller)")
     ap.add_argument("--choice-episodes", type=int, default=20,
                     help="episodes scoring each epsilon of the delay-aware H-infinity synthesis (default 20)")
+    ap.add_argument("--image-episodes", type=int, default=None, metavar="N",
+                    help="image cells (a CNN on every rendered frame: about 10x the cost of a true-z step): N "
+                         "episodes per row and N // 2 (at least 2) per epsilon choice (default: as true z)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the episodes' initial states")
     ap.add_argument("--graph-episodes", type=int, default=20,
                     help="episodes of each graph check (delay_graph.PICKS; 0: skip)")
@@ -55,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
+    if a.image_episodes is not None and a.image_episodes < 2:
+        ap.error("--image-episodes must be >= 2")
     if a.episodes < 2 or a.graph_episodes < 0 or a.choice_episodes < 1:
         ap.error("--episodes must be >= 2, --choice-episodes >= 1 and --graph-episodes >= 0")
     if a.delays and min(a.delays) < 0:
@@ -72,8 +78,10 @@ def main(argv=None) -> int:
     total = sum(3 + bool(d and ds.retrained_policy(s, l0, d)) for s, l0 in cells for d in delays)
     with tqdm(total=total, desc="delay study", unit="row") as bar:
         for sensor, l0 in cells:
-            rows += ds.cached_cell_rows(a.store, sensor, l0, delays, a.episodes, a.seed, progress=bar,
-                                         choice_episodes=a.choice_episodes)
+            image = sensor != "true" and a.image_episodes
+            rows += ds.cached_cell_rows(a.store, sensor, l0, delays, a.image_episodes if image else a.episodes,
+                                         a.seed, progress=bar,
+                                         choice_episodes=max(2, a.image_episodes // 2) if image else a.choice_episodes)
     graph = graph_rows(a.store, a.graph_episodes, a.seed) if a.graph_episodes else []
     ds.write_report(bounds, rows, graph, a.out, command.strip())
     print(f"wrote {os.path.join(a.out, 'delay.md')}")

@@ -28,6 +28,7 @@ import os
 
 import control
 import numpy as np
+from scipy.stats import spearmanr
 
 from cartpole_sim.plant.model import CartpoleParams
 from cartpole_sim.plant.simulation import Simulation
@@ -216,6 +217,14 @@ def report_lines(bounds: list[dict], rows: list[dict], graph: list[dict], comman
              "| l0 | d | Theorem 1 (paper) | sampled bound | synthesis reaches |", "|---|---|---|---|---|"]
     for b in bounds:
         lines.append(f"| {b['l0']} | {b['delay']} | {b['theorem1']:.3f} | {b['bound']:.3f} | {b['achievable_T']:.3f} |")
+    lines += ["", "## Does the bound order the cells?", "",
+              "Spearman's rank correlation between the sampled bound and the mean reward over the true-z rows "
+              "(every l0 and d) of each controller: -1 would mean the reward falls exactly in the bound's order.", ""]
+    for name in CONTROLLERS:
+        sel = [r for r in rows if r["controller"] == name and r["sensor"] == "true"]
+        if len(sel) >= 3:
+            rho = spearmanr([r["bound"] for r in sel], [r["mean_reward"] for r in sel])[0]
+            lines.append(f"- {name}: rho = {rho:.2f} over {len(sel)} rows")
     lines += ["", "## Reward against delay", "",
               "In-process, the graph's Simulation, perception and DelayedController, the same initial states for "
               "every row; 'sac' is the shipped policy (trained without delay), 'hinf' the cell's best shipped "
