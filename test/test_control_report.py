@@ -327,8 +327,13 @@ def test_a_report_missing_one_fig4_cell_computes_and_writes_nothing(tmp_path):
 
 
 def snapshot(directory):
-    return {f: (open(os.path.join(directory, f), "rb").read(), os.stat(os.path.join(directory, f)).st_mtime_ns)
-            for f in sorted(os.listdir(directory))}
+    """Every file under `directory` (subdirectories too: reports/control/rod/) with its bytes and mtime."""
+    out = {}
+    for root, _, files in os.walk(directory):
+        for f in files:
+            path = os.path.join(root, f)
+            out[os.path.relpath(path, directory)] = (open(path, "rb").read(), os.stat(path).st_mtime_ns)
+    return dict(sorted(out.items()))
 
 
 def test_control_report_script_without_bags_exits_nonzero_naming_collect_sysid_and_keeps_the_reports(tmp_path):
