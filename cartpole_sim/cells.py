@@ -21,6 +21,7 @@ same z on both plants and one model serves both.
 """
 from __future__ import annotations
 
+import argparse
 import re
 
 from cartpole_sim.plant.model import POLE_MODELS
@@ -50,6 +51,17 @@ def check_pole_model(pole_model: str) -> str:
 def cell_name(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
     """'<sensor>_l0_<l0:.2f>' (point mass) or '<sensor>_l0_<l0:.2f>_rod' (uniform rod)."""
     return f"{sensor}_l0_{float(fixation_m):.2f}{PLANT_SUFFIX[check_pole_model(pole_model)]}"
+
+
+def sensor_l0_arg(text: str) -> tuple[str, float]:
+    """(sensor, l0) of a script's SENSOR:L0 argument ('true:0.8'); argparse's error otherwise."""
+    sensor, _, l0 = text.partition(":")
+    if sensor not in SENSORS or not l0:
+        raise argparse.ArgumentTypeError(f"a cell is <sensor>:<l0> with sensor in {SENSORS}, got {text!r}")
+    try:
+        return sensor, float(l0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"l0 of {text!r} is not a number") from None
 
 
 def parse_cell_name(name: str) -> tuple[str, float, str]:

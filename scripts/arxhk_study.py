@@ -22,22 +22,12 @@ import argparse
 import json
 import sys
 
-SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS; the package is imported after parsing
-
-
-def cell(text: str) -> tuple[str, float]:
-    sensor, _, l0 = text.partition(":")
-    if sensor not in SENSORS or not l0:
-        raise argparse.ArgumentTypeError(f"a cell is <sensor>:<l0> with sensor in {SENSORS}, got {text!r}")
-    try:
-        return sensor, float(l0)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"l0 of {text!r} is not a number") from None
+from cartpole_sim.cells import sensor_l0_arg  # light: no ROS, torch or pybullet before --help
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cells", type=cell, nargs="+", default=None,
+    ap.add_argument("--cells", type=sensor_l0_arg, nargs="+", default=None,
                     help="<sensor>:<l0> cells (default: true:1.0 true:0.8 depth:1.0)")
     ap.add_argument("--datasets", type=int, default=3, help="random datasets per cell and change (default: 3)")
     ap.add_argument("--episodes", type=int, default=10,

@@ -22,22 +22,14 @@ import os
 import shlex
 import sys
 
+from cartpole_sim.cells import sensor_l0_arg  # light: no ROS, torch or pybullet before --help
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def cell(text: str) -> tuple[str, float]:
-    sensor, _, l0 = text.partition(":")
-    if sensor not in ("true", "depth", "rgb") or not l0:
-        raise argparse.ArgumentTypeError(f"a cell is SENSOR:L0 (true:0.8, depth:1.0), got {text!r}")
-    try:
-        return sensor, float(l0)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"l0 of {text!r} is not a number") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cells", type=cell, nargs="+", default=None, metavar="SENSOR:L0",
+    ap.add_argument("--cells", type=sensor_l0_arg, nargs="+", default=None, metavar="SENSOR:L0",
                     help="cells (default: true z at l0 1.0 0.9 0.8 0.7 and depth at 1.0)")
     ap.add_argument("--delays", type=int, nargs="+", default=None, help="delays [periods] (default 0 1 2 3 5)")
     ap.add_argument("--episodes", type=int, default=40, help="in-process episodes per (cell, d, controller)")

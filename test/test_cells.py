@@ -131,3 +131,16 @@ def test_a_sac_recipe_names_the_policy_train_sac_writes_for_it():
     assert sac_file("rgb", 0.8, recipe="shipped") == sac_file("rgb", 0.8)
     with pytest.raises(ValueError):
         sac_file("true", 1.0, recipe="mine")
+
+
+def test_a_scripts_sensor_l0_argument_parses_or_says_why():
+    import argparse
+
+    import pytest
+
+    from cartpole_sim.cells import sensor_l0_arg
+
+    assert sensor_l0_arg("depth:0.9") == ("depth", 0.9)
+    for bad in ("lidar:0.9", "true", "true:x"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            sensor_l0_arg(bad)

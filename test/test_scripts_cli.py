@@ -30,7 +30,6 @@ HEAVY = ("torch", "control", "pybullet", "rclpy", "stable_baselines3", "matplotl
 # A dict in the package is copied as the tuple of its keys, in order.
 COPIES = [
     ("arxhk_candidates", "SENSORS", "cartpole_sim.cells", "SENSORS"),
-    ("arxhk_study", "SENSORS", "cartpole_sim.cells", "SENSORS"),
     ("basis_study", "BASES", "cartpole_control.studies.basis_study", "BASES"),
     ("bench", "SENSORS", "cartpole_sim.cells", "SENSORS"),
     ("bench", "CONTROLLERS", "cartpole_sim.cells", "CONTROLLERS"),
