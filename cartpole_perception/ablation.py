@@ -20,6 +20,9 @@ from cartpole_perception.cnn import MODALITIES
 from cartpole_perception.dataset import generate
 from cartpole_perception.train import TrainConfig, train
 
+# the shipped recipe's changes of the base (scripts/train_perception.py's defaults)
+SHIPPED = {"batch_size": 32, "schedule": "onecycle", "lr": 3e-3}
+
 # name -> changes to the base config (base: the paper's code's network, the paper's optimizer)
 VARIANTS = {
     "paper_code": {"arch": "paper_code"},
@@ -33,6 +36,13 @@ VARIANTS = {
     # the shipped recipe on the paper's code's network: what the region of interest buys there
     "paper_code_batch32_onecycle_3e-3": {"arch": "paper_code", "batch_size": 32, "schedule": "onecycle",
                                          "lr": 3e-3},
+    # the RGB study (cartpole_perception/rgb_study.py): one change each of the shipped recipe
+    # (roi_batch32_onecycle_3e-3 above)
+    "shipped_luma": {**SHIPPED, "arch": "roi_luma"},  # one luminance channel instead of RGB
+    "shipped_bn": {**SHIPPED, "arch": "roi_bn"},  # batch normalization after each convolution
+    "shipped_wide": {**SHIPPED, "arch": "roi_wide"},  # twice the channels in the first three layers
+    "shipped_huber": {**SHIPPED, "loss": "huber"},  # Huber loss, 5 mm
+    "shipped_lr1e-3": {**SHIPPED, "lr": 1e-3},  # a third of the peak learning rate
 }
 TABLE_CAPTION = (
     "Perception recipe ablation (scripts/perception_ablation.py): one dataset per row group "
@@ -80,8 +90,8 @@ def dataset_dir(data_dir: str, spec: AblationSpec) -> str:
 
 
 def model_file(work_dir: str, spec: AblationSpec, variant: str) -> str:
-    """WORK_DIR/<cell>_<variant>_e<epochs>.pt: where a variant's model goes."""
-    return os.path.join(work_dir, f"{cell_name(spec.modality, spec.fixation_m)}_{variant}_e{spec.epochs}.pt")
+    """WORK_DIR/<cell>_n<images>_<variant>_e<epochs>.pt: where a variant's model goes."""
+    return os.path.join(work_dir, f"{cell_name(spec.modality, spec.fixation_m)}_n{spec.images}_{variant}_e{spec.epochs}.pt")
 
 
 def load_rows(store: str) -> dict[tuple, dict]:

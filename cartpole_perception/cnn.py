@@ -18,7 +18,10 @@ Two architectures, both from the paper (Appendix G and its code), told apart by 
   (scripts/perception_ablation.py, README: Perception).
 
 Inputs are normalized by ``preprocess``: depth [m] -> (min(depth, FAR) - camera distance) / 1 m,
-with no return (+inf) mapped to FAR; RGB uint8 -> [0, 1]; then cropped to the spec's region.
+with no return (+inf) mapped to FAR; RGB uint8 -> [0, 1] (one luminance channel for a spec of
+colour "luma"); then cropped to the spec's region. ``roi_luma``, ``roi_bn`` (batch
+normalization after each convolution) and ``roi_wide`` (twice the channels in the first three
+convolutions) are the RGB study's changes of ``roi`` (reports/perception/rgb_study.md).
 The output is z [m]: the last layer predicts (z - z_offset) / z_scale, two buffers set from the
 training labels (``set_output_scale``) and saved with the weights, so the network's own output
 is of order one.
@@ -34,6 +37,9 @@ from torch import nn
 from cartpole_sim.plant.camera import CameraConfig
 
 MODALITIES = {"depth": 1, "rgb": 3}
+COLOURS = ("native", "luma")
+NORMS = ("none", "batch")
+LUMA_WEIGHTS = (0.299, 0.587, 0.114)  # ITU-R BT.601, of R, G, B
 FAR_M = 5.0  # depth beyond this (and no return) reads as FAR_M
 IMAGE_HW = (120, 100)  # the camera's image, rows x columns (cartpole_sim.plant.camera)
 
@@ -46,6 +52,17 @@ class CnnSpec:
     channels: tuple[int, ...]  # output channels of each 3x3 stride-2 convolution
     rows: tuple[int, int]  # input region [start, stop) in image rows
     cols: tuple[int, int]  # input region [start, stop) in image columns
+    colour: str = "native"  # RGB only: "native" (3 channels) or "luma" (one, ITU-R BT.601 weights)
+    norm: str = "none"  # after each convolution: "none" or "batch" (BatchNorm2d)
+
+    def __post_init__(self) -> None:
+        if self.colour not in COLOURS or self.norm not in NORMS:
+            raise ValueError(f"colour must be one of {COLOURS} and norm one of {NORMS}, "
+                             f"got {self.colour!r}, {self.norm!r}")
+
+    def in_channels(self, modality: str) -> int:
+        """Channels the first convolution reads: the modality's, one for luma."""
+        return 1 if modality == "rgb" and self.colour == "luma" else MODALITIES[modality]
 
     @property
     def input_hw(self) -> tuple[int, int]:
@@ -71,12 +88,17 @@ class CnnSpec:
     @classmethod
     def from_dict(cls, d: dict) -> "CnnSpec":
         return cls(name=str(d["name"]), channels=tuple(int(c) for c in d["channels"]),
-                   rows=tuple(int(r) for r in d["rows"]), cols=tuple(int(c) for c in d["cols"]))
+                   rows=tuple(int(r) for r in d["rows"]), cols=tuple(int(c) for c in d["cols"]),
+                   colour=str(d.get("colour", "native")), norm=str(d.get("norm", "none")))
 
 
 SPECS = {
     "paper_code": CnnSpec("paper_code", (32, 64, 128, 256, 256), (0, 120), (0, 100)),
     "roi": CnnSpec("roi", (32, 64, 128, 256), (26, 120), (34, 66)),
+    # the RGB study's changes of the ROI network, one each (cartpole_perception/rgb_study.py)
+    "roi_luma": CnnSpec("roi_luma", (32, 64, 128, 256), (26, 120), (34, 66), colour="luma"),
+    "roi_bn": CnnSpec("roi_bn", (32, 64, 128, 256), (26, 120), (34, 66), norm="batch"),
+    "roi_wide": CnnSpec("roi_wide", (64, 128, 256, 256), (26, 120), (34, 66)),
 }
 DEFAULT_ARCH = "roi"
 
@@ -91,10 +113,12 @@ class FixationCNN(nn.Module):
                 raise ValueError(f"architecture must be one of {tuple(SPECS)}, got {spec!r}")
             spec = SPECS[spec]
         self.modality, self.spec = modality, spec
-        chans = [MODALITIES[modality], *spec.channels]
+        chans = [spec.in_channels(modality), *spec.channels]
         layers: list[nn.Module] = []
         for c_in, c_out in zip(chans, chans[1:]):
-            layers += [nn.Conv2d(c_in, c_out, 3, stride=2), nn.ReLU()]
+            layers += [nn.Conv2d(c_in, c_out, 3, stride=2)]
+            layers += [nn.BatchNorm2d(c_out)] if spec.norm == "batch" else []
+            layers += [nn.ReLU()]
         self.features = nn.Sequential(*layers, nn.Flatten())
         self.head = nn.Sequential(nn.Linear(spec.flat, 64), nn.ReLU(), nn.Linear(64, 1))
         self.register_buffer("z_offset", torch.tensor(0.0))
@@ -121,5 +145,8 @@ def preprocess(images: np.ndarray, modality: str, spec: CnnSpec | str = DEFAULT_
         d = np.minimum(np.nan_to_num(images, nan=FAR_M, posinf=FAR_M), FAR_M)
         return torch.from_numpy(((d - camera.distance_m) / 1.0).astype(np.float32)).unsqueeze(1)
     if modality == "rgb":
-        return torch.from_numpy(images.astype(np.float32) / 255.0).permute(0, 3, 1, 2).contiguous()
+        x = images.astype(np.float32) / 255.0
+        if spec.colour == "luma":
+            return torch.from_numpy(x @ np.asarray(LUMA_WEIGHTS, np.float32)).unsqueeze(1)
+        return torch.from_numpy(x).permute(0, 3, 1, 2).contiguous()
     raise ValueError(f"modality must be one of {tuple(MODALITIES)}, got {modality!r}")

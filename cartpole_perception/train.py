@@ -1,4 +1,4 @@
-"""Train the perception CNN on a generated dataset: MSE on z with Adam, resumable.
+"""Train the perception CNN on a generated dataset: MSE (or Huber) on z with Adam, resumable.
 
 The dataset is split (seeded) into train / validation / test and kept in memory, preprocessed
 and cropped, in float32. The learning rate follows ``schedule``: ``cosine`` decays from ``lr``
@@ -33,6 +33,7 @@ from cartpole_perception.cnn import DEFAULT_ARCH, SPECS, FixationCNN, preprocess
 from cartpole_perception.dataset import load
 
 SCHEDULES = ("cosine", "onecycle")
+LOSSES = ("mse", "huber")
 CHECKPOINT_VERSION = 1
 
 
@@ -49,10 +50,15 @@ class TrainConfig:
     patience: int = 0  # stop after this many epochs without a better validation loss; 0: never
     seed: int = 0
     arch: str = DEFAULT_ARCH
+    loss: str = "mse"  # "huber": quadratic within huber_delta_m of z, linear beyond (robust)
+    huber_delta_m: float = 0.005
 
     def __post_init__(self) -> None:
         if self.schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
+        if self.loss not in LOSSES or not self.huber_delta_m > 0:
+            raise ValueError(f"loss must be one of {LOSSES} and huber_delta_m > 0, got {self.loss!r}, "
+                             f"{self.huber_delta_m}")
         if self.arch not in SPECS:
             raise ValueError(f"arch must be one of {tuple(SPECS)}, got {self.arch!r}")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
@@ -142,10 +148,13 @@ def train(dataset_dir: str, out_path: str, cfg: TrainConfig = TrainConfig(), pro
                 g["lr"] = cfg.lr * lr_factor(epoch * steps_per_epoch + b_i, total_steps, cfg)
             b = order[i:i + cfg.batch_size]
             opt.zero_grad()
-            loss = torch.mean((net(_to(x[b], device)) - y[b].to(device)) ** 2)
+            err = net(_to(x[b], device)) - y[b].to(device)
+            mse = torch.mean(err ** 2)
+            loss = mse if cfg.loss == "mse" else torch.nn.functional.huber_loss(
+                err, torch.zeros_like(err), delta=cfg.huber_delta_m)
             loss.backward()
             opt.step()
-            total += loss.item() * len(b)
+            total += mse.item() * len(b)
         val = _mse(net, x[va], y[va], 512, device) if len(va) else total / len(tr)
         state["train_time_s"] += time.monotonic() - t0
         state["curve"].append({"epoch": epoch + 1, "train_mse": total / len(tr), "val_mse": val,

@@ -8,8 +8,12 @@ resumes) and OUT/ablation.md (a table: test RMSE [mm], images per second, wall t
 
 The ablation is cartpole_perception/ablation.py.
 
-Example (the README's table):
+Examples:
+  # the README's table
   python scripts/perception_ablation.py --fixation 1.0 --modality depth --images 10000 --epochs 10
+  # the RGB study's one-change rows (reports/perception/rgb_study.md; scripts/rgb_study.py)
+  python scripts/perception_ablation.py --fixation 1.0 --modality rgb --images 10000 --epochs 20 \
+      --variants roi_batch32_onecycle_3e-3 shipped_luma shipped_bn shipped_wide shipped_huber shipped_lr1e-3
 """
 from __future__ import annotations
 
@@ -21,7 +25,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # the names of cartpole_perception.ablation.VARIANTS, in its order (test/test_scripts_cli.py checks
 # the copy); the package is imported after parsing, so that --help needs no torch
 VARIANTS = ("paper_code", "roi", "roi_batch256", "roi_onecycle_3e-3", "roi_batch32", "roi_batch128_onecycle_3e-3",
-            "roi_batch32_onecycle_3e-3", "roi_batch16_onecycle_2e-3", "paper_code_batch32_onecycle_3e-3")
+            "roi_batch32_onecycle_3e-3", "roi_batch16_onecycle_2e-3", "paper_code_batch32_onecycle_3e-3",
+            "shipped_luma", "shipped_bn", "shipped_wide", "shipped_huber", "shipped_lr1e-3")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,10 +26,12 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Copies of the package's constants (test/test_scripts_cli.py checks each against its source); the
 # package is imported after parsing, so that --help needs no torch.
-SPECS = ("paper_code", "roi")  # the keys of cartpole_perception.cnn.SPECS
+SPECS = ("paper_code", "roi", "roi_luma", "roi_bn", "roi_wide")  # the keys of cartpole_perception.cnn.SPECS
 SCHEDULES = ("cosine", "onecycle")  # cartpole_perception.train.SCHEDULES
+LOSSES = ("mse", "huber")  # cartpole_perception.train.LOSSES
 # the defaults of cartpole_perception.train.TrainConfig that the flags below give
-DEFAULTS = argparse.Namespace(epochs=40, batch_size=32, lr=3e-3, schedule="onecycle", arch="roi", patience=0)
+DEFAULTS = argparse.Namespace(epochs=40, batch_size=32, lr=3e-3, schedule="onecycle", arch="roi", patience=0,
+                              loss="mse")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,7 +48,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the learning-rate schedule (default: %(default)s)")
     ap.add_argument("--arch", choices=tuple(SPECS), default=DEFAULTS.arch,
                     help="roi: four convolutions on the pole's 94 x 32 region (default); "
-                         "paper_code: the paper's code's five convolutions on the whole image")
+                         "paper_code: the paper's code's five convolutions on the whole image; "
+                         "roi_luma, roi_bn, roi_wide: roi on one luminance channel, with batch "
+                         "normalization, with twice the channels (the RGB study, cnn.py)")
+    ap.add_argument("--loss", choices=LOSSES, default=DEFAULTS.loss,
+                    help="mse (default) or huber (quadratic within 5 mm, linear beyond)")
     ap.add_argument("--patience", type=int, default=DEFAULTS.patience, help="0: no early stopping")
     ap.add_argument("--seed", type=int, default=0,
                     help="seed of the datasets' poses and of the training (default: 0)")
@@ -74,7 +80,7 @@ def main(argv=None) -> int:
     try:
         check_device(a.device)
         cfg = TrainConfig(epochs=a.epochs, batch_size=a.batch_size, lr=a.lr, schedule=a.schedule,
-                          patience=a.patience, seed=a.seed, arch=a.arch)
+                          patience=a.patience, seed=a.seed, arch=a.arch, loss=a.loss)
     except ValueError as e:
         ap.error(str(e))
     command = " ".join(["python", "scripts/train_perception.py"] + (sys.argv[1:] if argv is None else list(argv)))

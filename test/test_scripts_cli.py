@@ -82,6 +82,7 @@ COPIES = [
     ("synthesize", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
     ("train_perception", "SPECS", "cartpole_perception.cnn", "SPECS"),
     ("train_perception", "SCHEDULES", "cartpole_perception.train", "SCHEDULES"),
+    ("train_perception", "LOSSES", "cartpole_perception.train", "LOSSES"),
     ("train_sac", "DEFAULT_FORCES", "cartpole_control.sac.policy", "DEFAULT_FORCES"),
     ("train_sac", "POLICY_DIR", "cartpole_control.sac.policy", "POLICY_DIR"),
     ("train_sac", "DATA_DIR", "cartpole_control.sac.training", "DATA_DIR"),

@@ -272,7 +272,7 @@ def test_ablation_variants_change_only_their_fields_and_files_are_named_by_cell(
                {k: v for k, v in changes.items() if base.__dict__[k] != v}, name
     spec = AblationSpec(fixation_m=0.9, modality="rgb", images=500, epochs=3, seed=2)
     assert dataset_dir("/d", spec) == "/d/rgb_l0_0.90_n500_seed2"
-    assert model_file("/w", spec, "roi") == "/w/rgb_l0_0.90_roi_e3.pt"
+    assert model_file("/w", spec, "roi") == "/w/rgb_l0_0.90_n500_roi_e3.pt"
     with pytest.raises(ValueError, match="--fixation"):
         AblationSpec(fixation_m=0.0)
     with pytest.raises(ValueError, match="variants"):
