@@ -8,7 +8,7 @@ H-infinity controller likewise. For each: stability, ||T||inf, ||S||inf, the bou
 long-horizon check in-process on true z (episodes of 3,000 steps instead of 500): the policy,
 its linearization run as a controller of its own, and H-infinity; and the same linearizations
 through the ROS graph (--graph-episodes, run by the H-infinity node as controller files, stored
-in --store); and every stable true-z and depth loop identified from a bag of its controller run
+in --store); and every stable loop identified from a bag of its controller run
 through the graph with a small probe on the force (--data-episodes). Writes OUT/limits.json, limits.md and limits.png
 (cartpole_control/studies/local_loops.py, cartpole_sim/experiments/local_loops_graph.py).
 
@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--graph-episodes", type=int, default=20,
                     help="episodes of each linearized true-z policy through the ROS graph (0: skip)")
     ap.add_argument("--data-episodes", type=int, default=20,
-                    help="episodes of each stable true-z and depth loop run through the graph with a probe, to "
+                    help="episodes of each stable loop run through the graph with a probe, to "
                          "identify its ||T||inf from the bag (0: skip)")
     ap.add_argument("--store", default=os.path.join(ROOT, "runs", "limits"),
                     help="where the graph runs and the linearized controller files are kept (default runs/limits)")

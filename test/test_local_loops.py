@@ -126,3 +126,40 @@ def test_lagged_regressors_of_an_episode_shorter_than_the_fir():
 
     X = lagged(np.array([1.0, 2.0, 3.0]), taps=5)
     assert X.tolist() == [[1, 0, 0, 0, 0], [2, 1, 0, 0, 0], [3, 2, 1, 0, 0]]
+
+
+def test_probe_data_rows_run_every_stable_loop_once_and_rerun_when_a_file_changes(tmp_path, monkeypatch):
+    """The data check (local_loops_graph.data_rows) runs each stable loop's controller through
+    the graph once, RGB included; a rerun reads the kept result, and a changed controller file
+    runs again. The graph and the FIR fit are stand-ins here (the real ones run in the study)."""
+    from cartpole_control.synthesis import hinf
+    from cartpole_perception import estimator
+    from cartpole_sim.experiments import local_loops_graph as g
+
+    (tmp_path / "c").mkdir()
+    ctrl = tmp_path / "c" / "hinf_rgb.json"
+    ctrl.write_text("{}")
+    cnn = tmp_path / "rgb.pt"
+    cnn.write_bytes(b"weights")
+    monkeypatch.setattr(hinf, "CONTROLLER_DIR", str(tmp_path / "c"))
+    monkeypatch.setattr(estimator, "model_path", lambda sensor, l0: str(cnn))
+    runs = []
+    monkeypatch.setattr(g, "run_graph", lambda spec, timeout_s: runs.append((spec.sensor, spec.controller_params)))
+    monkeypatch.setattr(g, "t_inf_from_bag", lambda bag, seed: 7.5)
+
+    def rows():
+        return [{"controller": "hinf", "sensor": "rgb", "l0": 1.0, "plant": "point_mass", "stable": True,
+                 "hinf_file": "hinf_rgb.json"},
+                {"controller": "hinf", "sensor": "rgb", "l0": 0.9, "plant": "point_mass", "stable": False,
+                 "hinf_file": "hinf_rgb.json"}]
+
+    first = rows()
+    g.data_rows(first, str(tmp_path / "store"), episodes=3)
+    assert [s for s, _ in runs] == ["rgb"] and runs[0][1]["probe_amplitude"] == g.PROBE_N
+    assert first[0]["t_inf_from_data"] == 7.5 and "t_inf_from_data" not in first[1]
+    again = rows()
+    g.data_rows(again, str(tmp_path / "store"), episodes=3)
+    assert len(runs) == 1 and again[0]["t_inf_from_data"] == 7.5
+    ctrl.write_text('{"changed": 1}')
+    g.data_rows(rows(), str(tmp_path / "store"), episodes=3)
+    assert len(runs) == 2

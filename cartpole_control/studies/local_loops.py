@@ -254,8 +254,8 @@ def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str,
              f"{len(below)} (the bound holds for every linear controller; one below it would be a bug).", "",
              "‖T‖∞ from data: the same loop identified from a bag of the cell's controller run through the ROS graph "
              "with a probe of U[-0.5, 0.5] N added to every force (a 200-tap FIR from the probe to u - r, "
-             "cartpole_sim/experiments/local_loops_graph.py), for the stable loops on true z and depth; '-': not "
-             "measured.", ""]
+             "cartpole_sim/experiments/local_loops_graph.py), for every stable loop (on RGB and depth the identified T includes the CNN's error, "
+             "which the linearized loop takes as the identity); '-': not measured.", ""]
     lines += report_lines(rows, long)
     if graph:
         lines += ["", "Through the ROS graph (the sweep driver; each linearized policy run by the H-infinity node "

@@ -16,6 +16,7 @@ import shutil
 
 from cartpole_sim.bags.reader import BagReader
 from cartpole_sim.cells import FIXATIONS, cell_name
+from cartpole_sim.result_store import ResultStore, cache_key, combine, file_digest
 from cartpole_sim.experiments.sweep import Cell, SweepOptions, run_sweep
 from cartpole_sim.runtime.graph import GraphSpec, run_graph
 
@@ -54,25 +55,42 @@ def t_inf_from_bag(bag: str, seed: int, amplitude_n: float = PROBE_N, taps: int 
     return fir_hinf(fit_fir(probes, outs, taps, skip))
 
 
-def data_rows(rows: list[dict], store_dir: str, episodes: int, seed: int = 0, sensors=("true", "depth")) -> None:
+def data_rows(rows: list[dict], store_dir: str, episodes: int, seed: int = 0,
+              sensors=("true", "depth", "rgb")) -> None:
     """For every row of a stable local loop (studies/local_loops.loop_rows) of `sensors`: run the
     cell's controller (the shipped SAC policy, or the row's H-infinity file) through the graph with
-    the probe, record it, and set the row's t_inf_from_data (and data_episodes)."""
+    the probe, record it, and set the row's t_inf_from_data (and data_episodes). Results are kept
+    in STORE/probe_rows.jsonl, keyed by the controller's and the CNN's files, the probe and the
+    episodes, so a rerun runs only what changed. On an image cell the identified T includes the
+    CNN's error, which the linearized loop takes as the identity."""
+    from cartpole_control.sac.policy import policy_path
+    from cartpole_control.synthesis.hinf import CONTROLLER_DIR
+    from cartpole_perception.estimator import model_path
+
+    store = ResultStore(os.path.join(store_dir, "probe_rows.jsonl"))
     for r in rows:
         if not r["stable"] or r["sensor"] not in sensors:
             continue
-        bag = os.path.join(store_dir, "probe_bags", f"{r['controller']}_{cell_name(r['sensor'], r['l0'], r['plant'])}")
-        if os.path.exists(bag):
-            shutil.rmtree(bag)
-        os.makedirs(os.path.dirname(bag), exist_ok=True)
         params = {"probe_amplitude": PROBE_N, "probe_seed": seed}
         if r["controller"] == "hinf":
-            from cartpole_control.synthesis.hinf import CONTROLLER_DIR
-
             params["controller_path"] = os.path.join(CONTROLLER_DIR, r["hinf_file"])
-        run_graph(GraphSpec(controller=r["controller"], sensor=r["sensor"], fixation=r["l0"], pole_model=r["plant"],
-                            episodes=episodes, seed=seed, bag=bag, controller_params=params), timeout_s=1800)
-        r["t_inf_from_data"] = t_inf_from_bag(bag, seed)
+            controller_file = params["controller_path"]
+        else:
+            controller_file = policy_path(r["sensor"], r["l0"], r["plant"])
+        files = [controller_file] + ([model_path(r["sensor"], r["l0"])] if r["sensor"] != "true" else [])
+        name = f"{r['controller']}_{cell_name(r['sensor'], r['l0'], r['plant'])}"
+        key = cache_key(f"probe|{name}|{PROBE_N}|{seed}|{episodes}|{PROBE_TAPS}|{PROBE_SKIP}", "-",
+                        combine(*(file_digest(f) for f in files)))
+        hit = store.get(key)
+        if hit is None:
+            bag = os.path.join(store_dir, "probe_bags", name)
+            if os.path.exists(bag):
+                shutil.rmtree(bag)
+            os.makedirs(os.path.dirname(bag), exist_ok=True)
+            run_graph(GraphSpec(controller=r["controller"], sensor=r["sensor"], fixation=r["l0"], pole_model=r["plant"],
+                                episodes=episodes, seed=seed, bag=bag, controller_params=params), timeout_s=1800)
+            hit = store.put({"key": key, "t_inf_from_data": t_inf_from_bag(bag, seed)})
+        r["t_inf_from_data"] = hit["t_inf_from_data"]
         r["data_episodes"] = episodes
 
 
