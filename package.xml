@@ -35,7 +35,7 @@
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python-control-pip</exec_depend>
   <exec_depend>python3-gymnasium-pip</exec_depend>
-  <!-- No rosdep key exists for slycot, mcap, mcap-ros2-support or foxglove-sdk (the Python
+  <!-- No rosdep key exists for slycot, osqp, mcap, mcap-ros2-support or foxglove-sdk (the Python
        libraries; mcap_vendor and foxglove_bridge are other, C++ packages). They come from pip:
        pip install -r requirements.txt, which pins the whole set. -->
 
