@@ -77,6 +77,11 @@ def hinf_file(method: str, sensor: str, fixation_m: float, pole_model: str = DEF
     return f"hinf_{method}_{cell_name(sensor, fixation_m, pole_model)}.json"
 
 
+def mpc_file(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL) -> str:
+    """File name of a shipped MPC controller (cartpole_control/synthesis/mpc.py)."""
+    return f"mpc_{cell_name(sensor, fixation_m, pole_model)}.json"
+
+
 def sac_file(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL, recipe: str = "shipped") -> str:
     """File name of a SAC policy: the shipped recipe's, or another recipe's (SAC_RECIPES; its
     suffix before the plant's, as scripts/train_sac.py names the run: sac_<sensor>_l0_<l0><recipe>[_rod])."""

@@ -83,3 +83,16 @@ def test_bad_weights_are_refused():
         MpcWeights(horizon=0)
     with pytest.raises(ValueError, match="> 0"):
         MpcWeights(q_z=-1)
+
+
+def test_the_lqg_matrices_are_the_controller_where_no_limit_is_active():
+    """Fed the same z, the state-space form (lqg_matrices) and act() give the same forces while
+    the forces stay inside the limit."""
+    ctrl = MpcController(_model(), MpcWeights(), force_limit_n=1e6)
+    Ac, Bc, Cc, Dc = ctrl.lqg_matrices()
+    xc = np.zeros(4)
+    ctrl.reset()
+    for z in 0.01 * np.sin(np.arange(30) / 3.0):
+        u_ss = float(Cc[0] @ xc + Dc[0, 0] * z)
+        xc = Ac @ xc + Bc[:, 0] * z
+        assert ctrl.act(z) == pytest.approx(u_ss, rel=1e-4, abs=1e-7)

@@ -33,9 +33,18 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
-from cartpole_sim.cells import check_same_plant
+from cartpole_sim.cells import DEFAULT_POLE_MODEL, check_same_plant, mpc_file
 
 from cartpole_control.sysid.linear_model import LinearModel
+
+
+CONTROLLER_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "controllers")
+
+
+def mpc_path(sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL,
+             directory: str = CONTROLLER_DIR) -> str:
+    """Where the cell's shipped MPC controller lives (cells.mpc_file)."""
+    return os.path.join(directory, mpc_file(sensor, fixation_m, pole_model))
 
 
 @dataclass(frozen=True)
@@ -138,6 +147,14 @@ class MpcController:
 
     def reset(self) -> None:
         self.xbar[:] = 0.0
+
+    def lqg_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(Ac, Bc, Cc, Dc) of the law where no constraint is active, u = Cc xbar + Dc z,
+        xbar+ = Ac xbar + Bc z: the filter and the LQ gain (the QP's first force is -K x then)."""
+        A, B, C = self.model.A, self.model.B, self.model.C
+        L = self.L.reshape(-1, 1)
+        AK, IL = A - B @ self.K, np.eye(A.shape[0]) - L @ C
+        return AK @ IL, AK @ L, -self.K @ IL, -self.K @ L
 
     def plan(self, x: np.ndarray) -> np.ndarray:
         """The N forces [N] of the QP from the state x (the LQ law, clipped, if OSQP fails)."""

@@ -24,6 +24,7 @@ CONTROLLERS = {
     "hinf": ("cartpole_control.nodes.hinf_node", "fixation"),
     "excitation": ("cartpole_control.nodes.excitation_node", "fixation"),
     "sac": ("cartpole_control.nodes.sac_node", "fixation"),
+    "mpc": ("cartpole_control.nodes.mpc_node", "fixation"),
 }
 SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
 IMAGE_KINDS = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
@@ -184,9 +185,9 @@ def node_commands(spec: GraphSpec, workdir: str, run_id: str = "") -> dict[str, 
              "stats_path": os.path.join(workdir, "perception_stats.json")})
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), "run_id": run_id,
             **spec.controller_params}
-    if spec.controller in ("lqr", "hinf", "sac"):  # the model-based and the shipped controllers
+    if spec.controller in ("lqr", "hinf", "sac", "mpc"):  # the model-based and the shipped controllers
         ctrl["pole_model"] = spec.pole_model
-    if spec.controller in ("hinf", "sac"):
+    if spec.controller in ("hinf", "sac", "mpc"):
         ctrl.setdefault("sensor", spec.sensor)
         ctrl.setdefault("fixation", float(spec.fixation))
     if spec.controller == "excitation":
