@@ -45,7 +45,7 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no ROS.
-CONTROLLERS = ("hinf", "sac")  # cartpole_sim.cells.CONTROLLERS
+CONTROLLERS = ("hinf", "sac", "mpc")  # cartpole_sim.cells.SWEEP_CONTROLLERS
 FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # cartpole_sim.cells.FIXATIONS
 SAC_RECIPES = ("shipped", "paper")  # the keys of cartpole_sim.cells.SAC_RECIPES
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS),
                     help="what the controller sees: true z, or the CNN's estimate from a depth or RGB image")
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=["sac", "hinf"],
-                    help="the controllers of each cell (default: the paper's two)")
+                    help="the controllers of each cell (default: the paper's two; mpc: the model-predictive controller of scripts/design_mpc.py)")
     ap.add_argument("--sac-recipe", choices=tuple(SAC_RECIPES), default="shipped",
                     help="the SAC policies the sac cells run: shipped (README, SAC) or paper (Appendix F's "
                          "protocol: the z history alone, critics on it; scripts/train_sac.py --critic z "
@@ -124,10 +124,10 @@ def main(argv=None) -> int:
         print(f"\nsweep: interrupted; finished cells are in {store}/cells.jsonl, rerun to resume", file=sys.stderr)
         return 130
     for x in rep["cells"]:
+        paper = (f"(paper {x['paper_mean_reward']:.1f}, {x['paper_success_rate']:.2f})"
+                 if "paper_mean_reward" in x else "(not in the paper)")
         print(f"l0 {x['fixation']:.1f} {x['sensor']:>5} {x['series']:>4} {x['pole_model']}: mean reward "
-              f"{x['mean_reward']:6.1f}, success {x['success_rate']:.2f}  (paper "
-              f"{x.get('paper_mean_reward', float('nan')):.1f}, {x.get('paper_success_rate', float('nan')):.2f})",
-              file=sys.stderr)
+              f"{x['mean_reward']:6.1f}, success {x['success_rate']:.2f}  {paper}", file=sys.stderr)
     for t in rep["trends"]:
         print(f"{t['controller']} ({t['pole_model']}): {t['trend']}: {'held' if t['held'] else 'did not hold'}",
               file=sys.stderr)

@@ -66,7 +66,7 @@ COPIES = [
     ("sac_report", "REPORT_DIR", "cartpole_control.studies.sac_report", "REPORT_DIR"),
     ("sac_report", "ABLATION_DIR", "cartpole_control.studies.sac_report", "ABLATION_DIR"),
     ("sac_state_baseline", "OUT_DIR", "cartpole_control.sac.state_baseline", "OUT_DIR"),
-    ("sweep", "CONTROLLERS", "cartpole_sim.cells", "CONTROLLERS"),
+    ("sweep", "CONTROLLERS", "cartpole_sim.cells", "SWEEP_CONTROLLERS"),
     ("sweep", "FIXATIONS", "cartpole_sim.cells", "FIXATIONS"),
     ("sweep", "SAC_RECIPES", "cartpole_sim.cells", "SAC_RECIPES"),
     ("sweep", "SENSORS", "cartpole_sim.cells", "SENSORS"),

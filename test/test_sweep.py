@@ -204,3 +204,19 @@ def test_a_sac_recipe_runs_through_the_key_the_node_parameters_and_the_report():
     assert got == {(1.0, "sac"): 500.0, (1.0, "sac (paper)"): 20.0, (0.8, "sac (paper)"): 500.0}
     (t,) = [t for t in trends(aggregate(records)) if t["controller"] == "sac (paper)"]
     assert not t["held"]  # the paper recipe is better at 0.8 than at 1.0: the trend is checked per recipe
+
+
+def test_an_mpc_cell_depends_on_its_shipped_controller_and_names_the_command_when_it_is_missing():
+    """--controllers mpc (issue 35): the cell's provenance holds the shipped mpc_<cell>.json, and
+    a cell whose controller is not shipped is named with scripts/design_mpc.py."""
+    from cartpole_sim.experiments.sweep import cell_inputs
+    from cartpole_sim.experiments.sweep_report import missing_models
+
+    shipped = Cell(1.0, "true", "mpc", 0, 5)
+    assert list(cell_inputs(shipped)) == ["mpc_true_l0_1.00.json"]
+    assert cell_inputs(shipped)["mpc_true_l0_1.00.json"] != "missing"
+    absent = Cell(0.55, "true", "mpc", 0, 5)
+    assert missing_models([shipped]) == []
+    assert missing_models([absent]) == [
+        os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cartpole_control", "controllers",
+                     "mpc_true_l0_0.55.json") + " (made by scripts/design_mpc.py --sensors true --fixations 0.55)"]

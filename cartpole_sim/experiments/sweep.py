@@ -126,6 +126,7 @@ def cell_inputs(cell: Cell) -> dict[str, str]:
     """{file name: content hash} of the shipped files the cell's graph loads (its H-infinity
     controller or SAC policy, and its CNN); a missing file hashes as "missing"."""
     from cartpole_control.synthesis.hinf import controller_path
+    from cartpole_control.synthesis.mpc import mpc_path
     from cartpole_control.sac.policy import policy_path
     from cartpole_perception.estimator import model_path
 
@@ -136,6 +137,8 @@ def cell_inputs(cell: Cell) -> dict[str, str]:
         paths.append(controller_path(cell.sensor, cell.fixation, pole_model=cell.pole_model))
     elif cell.controller == "sac":
         paths.append(policy_path(cell.sensor, cell.fixation, cell.pole_model, cell.sac_recipe))
+    elif cell.controller == "mpc":
+        paths.append(mpc_path(cell.sensor, cell.fixation, cell.pole_model))
     if cell.sensor != "true":
         paths.append(model_path(cell.sensor, cell.fixation))
     return {os.path.basename(p): file_digest(p) if os.path.exists(p) else "missing" for p in paths}
