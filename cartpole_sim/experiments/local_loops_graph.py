@@ -55,6 +55,26 @@ def t_inf_from_bag(bag: str, seed: int, amplitude_n: float = PROBE_N, taps: int 
     return fir_hinf(fit_fir(probes, outs, taps, skip))
 
 
+def probe_key(r: dict, episodes: int, seed: int = 0) -> tuple[str, str, dict]:
+    """(name, key, controller parameters) of a loop row's probed run: the key names the probe,
+    the episodes and the digests of the files the run loads (the controller, and the CNN)."""
+    from cartpole_control.sac.policy import policy_path
+    from cartpole_control.synthesis.hinf import CONTROLLER_DIR
+    from cartpole_perception.estimator import model_path
+
+    params = {"probe_amplitude": PROBE_N, "probe_seed": seed}
+    if r["controller"] == "hinf":
+        params["controller_path"] = os.path.join(CONTROLLER_DIR, r["hinf_file"])
+        controller_file = params["controller_path"]
+    else:
+        controller_file = policy_path(r["sensor"], r["l0"], r["plant"])
+    files = [controller_file] + ([model_path(r["sensor"], r["l0"])] if r["sensor"] != "true" else [])
+    name = f"{r['controller']}_{cell_name(r['sensor'], r['l0'], r['plant'])}"
+    key = cache_key(f"probe|{name}|{PROBE_N}|{seed}|{episodes}|{PROBE_TAPS}|{PROBE_SKIP}", "-",
+                    combine(*(file_digest(f) for f in files)))
+    return name, key, params
+
+
 def data_rows(rows: list[dict], store_dir: str, episodes: int, seed: int = 0,
               sensors=("true", "depth", "rgb")) -> None:
     """For every row of a stable local loop (studies/local_loops.loop_rows) of `sensors`: run the
@@ -63,24 +83,11 @@ def data_rows(rows: list[dict], store_dir: str, episodes: int, seed: int = 0,
     in STORE/probe_rows.jsonl, keyed by the controller's and the CNN's files, the probe and the
     episodes, so a rerun runs only what changed. On an image cell the identified T includes the
     CNN's error, which the linearized loop takes as the identity."""
-    from cartpole_control.sac.policy import policy_path
-    from cartpole_control.synthesis.hinf import CONTROLLER_DIR
-    from cartpole_perception.estimator import model_path
-
     store = ResultStore(os.path.join(store_dir, "probe_rows.jsonl"))
     for r in rows:
         if not r["stable"] or r["sensor"] not in sensors:
             continue
-        params = {"probe_amplitude": PROBE_N, "probe_seed": seed}
-        if r["controller"] == "hinf":
-            params["controller_path"] = os.path.join(CONTROLLER_DIR, r["hinf_file"])
-            controller_file = params["controller_path"]
-        else:
-            controller_file = policy_path(r["sensor"], r["l0"], r["plant"])
-        files = [controller_file] + ([model_path(r["sensor"], r["l0"])] if r["sensor"] != "true" else [])
-        name = f"{r['controller']}_{cell_name(r['sensor'], r['l0'], r['plant'])}"
-        key = cache_key(f"probe|{name}|{PROBE_N}|{seed}|{episodes}|{PROBE_TAPS}|{PROBE_SKIP}", "-",
-                        combine(*(file_digest(f) for f in files)))
+        name, key, params = probe_key(r, episodes, seed)
         hit = store.get(key)
         if hit is None:
             bag = os.path.join(store_dir, "probe_bags", name)
