@@ -15,6 +15,7 @@ through the graph with a small probe on the force (--data-episodes). Writes OUT/
 Example:
   python scripts/local_loops.py                       # every shipped cell, 20 long episodes each
   python scripts/local_loops.py --long-episodes 0     # the loops only (about 2 minutes)
+  python scripts/local_loops.py --taps-ablation       # the data check against the FIR's length
 """
 from __future__ import annotations
 
@@ -35,6 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--data-episodes", type=int, default=20,
                     help="episodes of each stable loop run through the graph with a probe, to "
                          "identify its ||T||inf from the bag (0: skip)")
+    ap.add_argument("--taps-ablation", action="store_true",
+                    help="only the data check against the FIR's length (200, 300, 450 taps) on the probed bags "
+                         "already in --store, into OUT/fir_taps.md; runs no graph")
     ap.add_argument("--store", default=os.path.join(ROOT, "runs", "limits"),
                     help="where the graph runs and the linearized controller files are kept (default runs/limits)")
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "limits"), help="where the report goes")
@@ -46,6 +50,12 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.long_episodes < 0 or a.long_steps < 500 or a.graph_episodes < 0 or a.data_episodes < 0:
         ap.error("--long-episodes, --graph-episodes and --data-episodes must be >= 0 and --long-steps >= 500")
+    if a.taps_ablation:
+        from cartpole_sim.experiments.local_loops_graph import taps_ablation
+
+        rows = taps_ablation(a.out, a.store)
+        print(f"local loops: the FIR-length ablation of {len(rows)} loops in {a.out}/fir_taps.md", file=sys.stderr)
+        return 0
     from tqdm import tqdm
 
     from cartpole_control.studies.local_loops import shipped_cells

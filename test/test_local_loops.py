@@ -163,3 +163,46 @@ def test_probe_data_rows_run_every_stable_loop_once_and_rerun_when_a_file_change
     ctrl.write_text('{"changed": 1}')
     g.data_rows(rows(), str(tmp_path / "store"), episodes=3)
     assert len(runs) == 2
+
+
+def test_markov_parameters_are_the_impulse_response_and_the_fir_view_sees_what_a_fir_can():
+    """closed_loop.markov_parameters is the unit-pulse response; fir_view of a loop whose mode
+    decays within the taps is its ||T||inf, of a slow one less."""
+    import control
+    import numpy as np
+
+    from cartpole_control.studies.local_loops import fir_view
+    from cartpole_control.sysid.closed_loop import fir_hinf, markov_parameters
+
+    A, B, C, D = np.array([[0.5]]), np.array([[1.0]]), np.array([[2.0]]), np.array([[0.3]])
+    h = markov_parameters(A, B, C, D, 6)
+    assert np.allclose(h, [0.3, 2.0, 1.0, 0.5, 0.25, 0.125])
+    # a "plant" and a static "controller" whose loop is known: T = P K / (1 - P K)
+    # closed-loop pole (positive feedback u = K z) pole + k: 0.3 decays within 200 taps, 0.999 not
+    for pole, k, full in ((0.5, -0.2, True), (1.0, -0.001, False)):
+        taps = 200
+        P = control.ss([[pole]], [[1.0]], [[1.0]], [[0.0]], 0.02)
+        K = control.ss([], [], [], [[k]], 0.02)
+        view = fir_view(P, K, taps)
+        T = control.feedback(P * K, 1, sign=1)
+        exact = fir_hinf(markov_parameters(T.A, T.B, T.C, T.D, 20000))
+        assert (view == pytest.approx(exact, rel=1e-3)) == full, (pole, view, exact)
+
+
+def test_taps_ablation_reads_the_kept_bags_and_writes_one_row_per_stable_loop(tmp_path, monkeypatch):
+    import json
+
+    from cartpole_sim.experiments import local_loops_graph as g
+
+    cells = [{"plant": "point_mass", "sensor": "true", "l0": 1.0, "controller": "hinf", "t_inf": 6.4, "stable": True,
+              "t_inf_fir": 6.1},
+             {"plant": "point_mass", "sensor": "true", "l0": 0.9, "controller": "sac", "t_inf": None, "stable": False}]
+    (tmp_path / "limits.json").write_text(json.dumps({"cells": cells}))
+    (tmp_path / "probe_bags" / "hinf_true_l0_1.00").mkdir(parents=True)
+    (tmp_path / "probe_bags" / "sac_true_l0_0.90").mkdir()
+    monkeypatch.setattr(g, "t_inf_from_bag", lambda bag, seed, taps: 6.0 + taps / 1000 if taps < 450 else
+                        (_ for _ in ()).throw(ValueError("few samples")))
+    rows = g.taps_ablation(str(tmp_path), str(tmp_path))
+    assert len(rows) == 1 and rows[0]["t_inf_from_data"] == {"200": 6.2, "300": 6.3, "450": None}
+    text = (tmp_path / "fir_taps.md").read_text()
+    assert "| point_mass | true | 1.0 | hinf | 6.40 | 6.10 | 6.20 | 6.30 | - |" in text

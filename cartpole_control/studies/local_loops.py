@@ -38,6 +38,7 @@ from cartpole_control.synthesis.hinf import HinfController, best_controller_path
 from cartpole_control.synthesis.hinf_synthesis import closed_loop, hinf_norm, is_stable
 from cartpole_control.synthesis.limits import discrete_plant, poles_and_zeros, theorem1_bound
 from cartpole_control.synthesis.loop_figures import loop_figures
+from cartpole_control.sysid.closed_loop import FIR_TAPS, fir_hinf, markov_parameters
 
 LONG_STEPS = 3000  # episode length of the long-horizon check [steps] (60 s; the paper's: 500)
 
@@ -91,6 +92,16 @@ def save_linearized(sensor: str, l0: float, pole_model: str, path: str) -> str:
     return path
 
 
+def fir_view(plant: control.StateSpace, K: control.StateSpace, taps: int = FIR_TAPS) -> float | None:
+    """||T||inf of the first `taps` Markov parameters of the linear loop's T: what the data
+    check's FIR of that length can at best report (None where the loop is unstable). Below
+    ||T||inf where a closed-loop mode has not decayed within `taps` steps."""
+    T = closed_loop(plant, K)
+    if not is_stable(T):
+        return None
+    return fir_hinf(markov_parameters(T.A, T.B, T.C, T.D, taps))
+
+
 def loop_rows(cells=None) -> list[dict]:
     """One row per (cell, controller in sac, hinf): limits.json's "cells" entries (without the
     data-identified norm) plus u0_n (SAC's action at the equilibrium) and unstable_modes."""
@@ -103,13 +114,14 @@ def loop_rows(cells=None) -> list[dict]:
         lin = local_controller(SacController.load(policy_path(sensor, l0, pm)), params.control_period_s)
         K = lin.state_space()
         rows.append({**base, "controller": "sac", **_finite({**loop_figures(plant, K), **unstable_modes(plant, K)}),
-                     "u0_n": lin.u0, "controller_states": int(K.nstates)})
+                     "t_inf_fir": fir_view(plant, K), "u0_n": lin.u0, "controller_states": int(K.nstates)})
         path = best_controller_path(sensor, l0, pole_model=pm)
         if os.path.exists(path):
             h = HinfController.from_file(path)
             Kh = control.ss(h.A, h.B, h.C, h.D, params.control_period_s)
             rows.append({**base, "controller": "hinf", "hinf_file": os.path.basename(path),
-                         **_finite({**loop_figures(plant, Kh), **unstable_modes(plant, Kh)}), "u0_n": 0.0,
+                         **_finite({**loop_figures(plant, Kh), **unstable_modes(plant, Kh)}),
+                         "t_inf_fir": fir_view(plant, Kh), "u0_n": 0.0,
                          "controller_states": int(Kh.nstates)})
     return rows
 
@@ -148,14 +160,16 @@ def report_lines(rows: list[dict], long: list[dict]) -> list[str]:
     def num(x, fmt="{:.2f}"):
         return "unstable" if x is None else fmt.format(x)
 
-    lines = ["| plant | sensor | l0 | controller | bound | stable | ‖T‖∞ | ‖T‖∞ from data | ‖S‖∞ | gain margin down / up [dB] | "
+    lines = ["| plant | sensor | l0 | controller | bound | stable | ‖T‖∞ | ‖T‖∞ of its first "
+             f"{FIR_TAPS} taps | ‖T‖∞ from data | ‖S‖∞ | gain margin down / up [dB] | "
              "phase margin [deg] | delay margin [periods] | unstable modes, largest abs(eig), e-fold [steps] | u0 [N] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         modes = (f"{r['unstable_modes']}, {r['largest_eig']:.4f}, {r['e_fold_steps']:.0f}"
                  if r["unstable_modes"] else "0")
         lines.append(f"| {PLANT_LABEL[r['plant']]} | {r['sensor']} | {r['l0']:.1f} | {r['controller']} | "
                      f"{r['bound']:.2f} | {'yes' if r['stable'] else 'no'} | {num(r['t_inf'])} | "
+                     f"{num(r.get('t_inf_fir'))} | "
                      f"{'-' if r.get('t_inf_from_data') is None else format(r['t_inf_from_data'], '.2f')} | {num(r['s_inf'])} | "
                      f"{r['gain_down_db']:.1f} / {r['gain_up_db']:.1f} | {num(r['phase_margin_deg'], '{:.1f}')} | "
                      f"{r['delay_margin_periods'] if r['delay_margin_periods'] >= 0 else '-'} | {modes} | "
@@ -255,7 +269,11 @@ def write_report(rows: list[dict], long: list[dict], out_dir: str, command: str,
              "‖T‖∞ from data: the same loop identified from a bag of the cell's controller run through the ROS graph "
              "with a probe of U[-0.5, 0.5] N added to every force (a 200-tap FIR from the probe to u - r, "
              "cartpole_sim/experiments/local_loops_graph.py), for every stable loop (on RGB and depth the identified T includes the CNN's error, "
-             "which the linearized loop takes as the identity); '-': not measured.", ""]
+             "which the linearized loop takes as the identity); '-': not measured. "
+             f"‖T‖∞ of its first {FIR_TAPS} taps: the linearized loop's own impulse response cut to the FIR's "
+             "length, what the data check can at best report of it; below ‖T‖∞ where a closed-loop mode has "
+             "not decayed within the FIR (the rod's lightly damped H-infinity loops). A figure from data well above "
+             "it (SAC's) is the loop in operation differing from its linearization.", ""]
     lines += report_lines(rows, long)
     if graph:
         lines += ["", "Through the ROS graph (the sweep driver; each linearized policy run by the H-infinity node "

@@ -17,6 +17,23 @@ from __future__ import annotations
 import numpy as np
 
 
+FIR_TAPS = 200  # the FIR length of the data check [steps]
+
+
+def markov_parameters(A, B, C, D, taps: int = FIR_TAPS) -> np.ndarray:
+    """h (taps,) of a discrete SISO system: h_0 = D, h_k = C A^(k-1) B: its impulse response,
+    which fit_fir estimates from data (so fir_hinf of the first `taps` of them is what a
+    `taps`-long FIR can at best report of the loop)."""
+    A, B, C = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C))
+    h = np.empty(taps)
+    h[0] = float(np.asarray(D, float).reshape(-1)[0])
+    x = B[:, 0]
+    for k in range(1, taps):
+        h[k] = float(C[0] @ x)
+        x = A @ x
+    return h
+
+
 def lagged(r: np.ndarray, taps: int) -> np.ndarray:
     """The regressor matrix of one episode: row k holds r_k, r_(k-1), ..., r_(k-taps+1) (zeros
     before the episode's first sample)."""
@@ -27,7 +44,7 @@ def lagged(r: np.ndarray, taps: int) -> np.ndarray:
     return out
 
 
-def fit_fir(probes: list[np.ndarray], outputs: list[np.ndarray], taps: int = 200,
+def fit_fir(probes: list[np.ndarray], outputs: list[np.ndarray], taps: int = FIR_TAPS,
             skip: int = 0) -> np.ndarray:
     """h (taps,): the least-squares FIR from the probe to the output over all episodes (each a
     pair of equal-length arrays), leaving out each episode's first `skip` rows (the initial

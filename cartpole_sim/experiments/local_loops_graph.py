@@ -17,11 +17,13 @@ import shutil
 from cartpole_sim.bags.reader import BagReader
 from cartpole_sim.cells import FIXATIONS, cell_name
 from cartpole_sim.result_store import ResultStore, cache_key, combine, file_digest
+
+from cartpole_control.sysid.closed_loop import FIR_TAPS
 from cartpole_sim.experiments.sweep import Cell, SweepOptions, run_sweep
 from cartpole_sim.runtime.graph import GraphSpec, run_graph
 
 PROBE_N = 0.5  # probe amplitude [N] of the data check (5% of the force limit)
-PROBE_TAPS = 200  # FIR length of the identified T [steps]
+PROBE_TAPS = FIR_TAPS  # FIR length of the identified T [steps]
 PROBE_SKIP = 50  # steps of each episode's start left out (the initial state's transient)
 
 
@@ -99,6 +101,52 @@ def data_rows(rows: list[dict], store_dir: str, episodes: int, seed: int = 0,
             hit = store.put({"key": key, "t_inf_from_data": t_inf_from_bag(bag, seed)})
         r["t_inf_from_data"] = hit["t_inf_from_data"]
         r["data_episodes"] = episodes
+
+
+TAPS_GRID = (200, 300, 450)  # FIR lengths of the taps ablation [steps] (episodes last <= 500)
+
+
+def taps_ablation(out_dir: str, store_dir: str, taps_grid=TAPS_GRID, seed: int = 0) -> list[dict]:
+    """||T||inf from data against the FIR's length, on the probed bags a data check left in
+    STORE/probe_bags, beside the linearized loop's ||T||inf and its first-200-taps view (from
+    OUT/limits.json); writes OUT/fir_taps.{md,json}. Runs no graph."""
+    import json
+
+    with open(os.path.join(out_dir, "limits.json")) as f:
+        cells = json.load(f)["cells"]
+    rows = []
+    for c in cells:
+        bag = os.path.join(store_dir, "probe_bags", f"{c['controller']}_{cell_name(c['sensor'], c['l0'], c['plant'])}")
+        if not c["stable"] or not os.path.isdir(bag):
+            continue
+        by_taps = {}
+        for taps in taps_grid:
+            try:
+                by_taps[str(taps)] = t_inf_from_bag(bag, seed, taps=taps)
+            except ValueError:  # too few samples for the taps
+                by_taps[str(taps)] = None
+        rows.append({k: c[k] for k in ("plant", "sensor", "l0", "controller", "t_inf")} |
+                    {"t_inf_fir200": c.get("t_inf_fir"), "t_inf_from_data": by_taps})
+    lines = ["# The data check against the FIR's length", "",
+             "`python scripts/local_loops.py --taps-ablation` (cartpole_sim/experiments/local_loops_graph.py): "
+             "||T||inf identified from the same probed bags (reports/limits/limits.md's data check) with FIRs of "
+             f"{', '.join(map(str, taps_grid))} taps, beside the linearized loop's ||T||inf and what its own first 200 "
+             "taps hold. Where the linearized loop has a slow mode (the rod's H-infinity loops) the figure climbs "
+             "toward ||T||inf as the FIR grows; where it does not (the point mass, true z and depth) it stays; "
+             "an FIR nearly as long as the episodes is ill-conditioned on the short, noisy RGB episodes.", "",
+             "| plant | sensor | l0 | controller | ‖T‖∞ | first 200 taps | " +
+             " | ".join(f"from data, {t} taps" for t in taps_grid) + " |",
+             "|---|---|---|---|---|---|" + "---|" * len(taps_grid)]
+    for r in rows:
+        vals = " | ".join("-" if r["t_inf_from_data"][str(t)] is None else f"{r['t_inf_from_data'][str(t)]:.2f}"
+                          for t in taps_grid)
+        lines.append(f"| {r['plant']} | {r['sensor']} | {r['l0']:.1f} | {r['controller']} | {r['t_inf']:.2f} | "
+                     f"{'-' if r['t_inf_fir200'] is None else format(r['t_inf_fir200'], '.2f')} | {vals} |")
+    with open(os.path.join(out_dir, "fir_taps.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    with open(os.path.join(out_dir, "fir_taps.json"), "w") as f:
+        json.dump({"taps": list(taps_grid), "rows": rows}, f, indent=1)
+    return rows
 
 
 def run_study(out_dir: str, command: str, long_episodes: int, long_steps: int, graph_episodes: int,
