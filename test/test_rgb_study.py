@@ -90,9 +90,10 @@ def _row(variant, rmse, images=1000, epochs=5, modality="rgb", l0=1.0):
 
 def test_report_groups_changes_against_the_base_and_states_the_conclusion(tmp_path):
     rows = rgb_study.rgb_rows([_row(rgb_study.BASE, 10.0), _row("shipped_bn", 6.0), _row("shipped_luma", 12.0),
+                               _row("roi", 30.0),  # a variant of the ablation's own base: not a study change
                                _row(rgb_study.BASE, 5.0, images=4000), _row("x", 1.0, modality="depth"),
                                _row("y", 1.0, l0=0.7)], 1.0)
-    assert len(rows) == 4
+    assert len(rows) == 5
     groups = rgb_study.one_change_groups(rows)
     assert [g["images"] for g in groups] == [1000, 4000]
     assert [c["variant"] for c in groups[0]["changes"]] == ["shipped_bn", "shipped_luma"]

@@ -22,6 +22,9 @@ import os
 import numpy as np
 
 BASE = "roi_batch32_onecycle_3e-3"  # the shipped recipe in the ablation's names
+# the study's one-change variants of BASE (cartpole_perception/ablation.py's VARIANTS); the
+# ablation's other variants change its own base (batch 64, cosine), not the shipped recipe
+CHANGES = ("shipped_luma", "shipped_bn", "shipped_wide", "shipped_huber", "shipped_lr1e-3")
 EVAL_POSES = 2000
 
 
@@ -32,8 +35,8 @@ def rgb_rows(ablation_rows: list[dict], fixation_m: float) -> list[dict]:
 
 
 def one_change_groups(rows: list[dict]) -> list[dict]:
-    """Per (images, epochs) group holding the base: the base's RMSE and every other variant's,
-    with its ratio to the base (< 1: the change helps)."""
+    """Per (images, epochs) group holding the base: the base's RMSE and each study change's
+    (CHANGES), with its ratio to the base (< 1: the change helps)."""
     groups = []
     for images, epochs in sorted({(r["images"], r["epochs"]) for r in rows}):
         g = [r for r in rows if (r["images"], r["epochs"]) == (images, epochs)]
@@ -42,7 +45,7 @@ def one_change_groups(rows: list[dict]) -> list[dict]:
             continue
         changes = [{"variant": r["variant"], "changes": r["changes"], "test_rmse_mm": r["test_rmse_mm"],
                     "ratio": r["test_rmse_mm"] / base["test_rmse_mm"], "train_time_s": r["train_time_s"]}
-                   for r in g if r["variant"] != BASE]
+                   for r in g if r["variant"] in CHANGES]
         groups.append({"images": images, "epochs": epochs, "base_rmse_mm": base["test_rmse_mm"],
                        "base_train_time_s": base["train_time_s"],
                        "changes": sorted(changes, key=lambda c: c["ratio"])})
@@ -151,7 +154,8 @@ def write_report(out_dir: str, command: str, floors: list[dict], shipped: dict[f
               f"Each row changes one thing of the shipped recipe ({BASE}: ROI network, batch 32, one-cycle "
               "3e-3) and trains on the same dataset (80/10/10 split) for the same epochs; test RMSE on the "
               "dataset's held-out tenth (scripts/perception_ablation.py, reports/perception/ablation.md). "
-              "ratio < 1: the change helps.\n"]
+              "ratio < 1: the change helps; train s is the wall time as measured, which depends on what else "
+              "the two cores ran.\n"]
     for g in groups:
         lines += [f"{g['images']:,} images x {g['epochs']} epochs: base {g['base_rmse_mm']:.2f} mm "
                   f"({g['base_train_time_s']:.0f} s)\n", "| variant | change | test RMSE mm | ratio | train s |",
