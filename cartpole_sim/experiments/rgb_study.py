@@ -21,6 +21,8 @@ import os
 
 import numpy as np
 
+from cartpole_perception.ablation import SHIPPED
+
 BASE = "roi_batch32_onecycle_3e-3"  # the shipped recipe in the ablation's names
 # the study's one-change variants of BASE (cartpole_perception/ablation.py's VARIANTS); the
 # ablation's other variants change its own base (batch 64, cosine), not the shipped recipe
@@ -43,7 +45,8 @@ def one_change_groups(rows: list[dict]) -> list[dict]:
         base = next((r for r in g if r["variant"] == BASE), None)
         if base is None:
             continue
-        changes = [{"variant": r["variant"], "changes": r["changes"], "test_rmse_mm": r["test_rmse_mm"],
+        changes = [{"variant": r["variant"], "changes": {k: v for k, v in r["changes"].items() if SHIPPED.get(k) != v},
+                    "test_rmse_mm": r["test_rmse_mm"],
                     "ratio": r["test_rmse_mm"] / base["test_rmse_mm"], "train_time_s": r["train_time_s"]}
                    for r in g if r["variant"] in CHANGES]
         groups.append({"images": images, "epochs": epochs, "base_rmse_mm": base["test_rmse_mm"],
@@ -156,7 +159,7 @@ def write_report(out_dir: str, command: str, floors: list[dict], shipped: dict[f
               "dataset's held-out tenth (scripts/perception_ablation.py, reports/perception/ablation.md). "
               "ratio < 1: the change helps; train s is the wall time as measured, which depends on what else "
               "the two cores ran.\n"]
-    for g in groups:
+    for g in (g for g in groups if g["changes"]):
         lines += [f"{g['images']:,} images x {g['epochs']} epochs: base {g['base_rmse_mm']:.2f} mm "
                   f"({g['base_train_time_s']:.0f} s)\n", "| variant | change | test RMSE mm | ratio | train s |",
                   "|---|---|---|---|---|"]
