@@ -10,6 +10,21 @@ from cartpole_perception.error_analysis import error_map
 H_BINS, THETA_BINS = 12, 10  # bins of the error map over h [m] and theta [deg]
 
 
+def error_panel(fig, ax, poses: dict, title: str) -> None:
+    """One error map: the mean error z_hat - z [mm] per (h, theta) bin of the poses (arrays h [m],
+    theta [rad], z, z_hat [m]), on a symmetric colour scale, titled."""
+    h_edges = np.linspace(-X_RANGE_M, X_RANGE_M, H_BINS + 1)
+    t_edges = np.degrees(np.linspace(-THETA_RANGE_RAD, THETA_RANGE_RAD, THETA_BINS + 1))
+    e = 1e3 * (np.asarray(poses["z_hat"]) - np.asarray(poses["z"]))
+    mean, _ = error_map(np.asarray(poses["h"]), np.degrees(np.asarray(poses["theta"])), e, h_edges, t_edges)
+    lim = max(float(np.nanmax(np.abs(mean))), 1e-6)
+    im = ax.pcolormesh(t_edges, h_edges, mean, cmap="RdBu_r", vmin=-lim, vmax=lim)
+    fig.colorbar(im, ax=ax, label="mean error [mm]")
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("theta [deg]")
+    ax.set_ylabel("h [m]")
+
+
 def plot_error_maps(rows: list[dict], figs: list[dict], path: str) -> None:
     """error_maps.png: per model (a panel per modality x fixation), the mean error z_hat - z [mm]
     per (h, theta) bin on its fresh poses (figs[i]["poses"] of rows[i])."""
@@ -22,22 +37,12 @@ def plot_error_maps(rows: list[dict], figs: list[dict], path: str) -> None:
     fixes = sorted({r["fixation"] for r in rows}, reverse=True)
     fig, axes = plt.subplots(len(mods), len(fixes), figsize=(3.2 * len(fixes), 2.8 * len(mods)),
                              squeeze=False, constrained_layout=True)
-    h_edges = np.linspace(-X_RANGE_M, X_RANGE_M, H_BINS + 1)
-    t_edges = np.degrees(np.linspace(-THETA_RANGE_RAD, THETA_RANGE_RAD, THETA_BINS + 1))
     for ax in axes.flat:
         ax.axis("off")
     for r, f in zip(rows, figs):
         ax = axes[mods.index(r["modality"]), fixes.index(r["fixation"])]
         ax.axis("on")
-        p = f["poses"]
-        e = 1e3 * (p["z_hat"] - p["z"])
-        mean, _ = error_map(p["h"], np.degrees(p["theta"]), e, h_edges, t_edges)
-        lim = max(float(np.nanmax(np.abs(mean))), 1e-6)
-        im = ax.pcolormesh(t_edges, h_edges, mean, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        fig.colorbar(im, ax=ax, label="mean error [mm]")
-        ax.set_title(f"{r['modality']} l0={r['fixation']:.1f}: RMSE {r['rmse_mm']:.2f} mm", fontsize=9)
-        ax.set_xlabel("theta [deg]")
-        ax.set_ylabel("h [m]")
+        error_panel(fig, ax, f["poses"], f"{r['modality']} l0={r['fixation']:.1f}: RMSE {r['rmse_mm']:.2f} mm")
     fig.suptitle("Perception error z_hat - z over the pose (fresh poses, mean per bin)")
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -115,22 +115,12 @@ def plot_maps(maps: dict[str, dict], fixation_m: float, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from cartpole_perception.dataset import THETA_RANGE_RAD, X_RANGE_M
-    from cartpole_perception.error_analysis import error_map
-    from cartpole_sim.experiments.perception_figures import H_BINS, THETA_BINS
+    from cartpole_sim.experiments.perception_figures import error_panel
 
-    h_edges = np.linspace(-X_RANGE_M, X_RANGE_M, H_BINS + 1)
-    t_edges = np.degrees(np.linspace(-THETA_RANGE_RAD, THETA_RANGE_RAD, THETA_BINS + 1))
     fig, axes = plt.subplots(1, len(maps), figsize=(3.6 * len(maps), 3.0), squeeze=False, constrained_layout=True)
     for ax, (name, p) in zip(axes[0], maps.items()):
-        e = 1e3 * (np.asarray(p["z_hat"]) - np.asarray(p["z"]))
-        mean, _ = error_map(np.asarray(p["h"]), np.degrees(np.asarray(p["theta"])), e, h_edges, t_edges)
-        lim = max(float(np.nanmax(np.abs(mean))), 1e-6)
-        im = ax.pcolormesh(t_edges, h_edges, mean, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        fig.colorbar(im, ax=ax, label="mean error [mm]")
-        ax.set_title(f"{name}: RMSE {float(np.sqrt(np.mean(e ** 2))):.2f} mm", fontsize=9)
-        ax.set_xlabel("theta [deg]")
-        ax.set_ylabel("h [m]")
+        e = np.asarray(p["z_hat"]) - np.asarray(p["z"])
+        error_panel(fig, ax, p, f"{name}: RMSE {1e3 * float(np.sqrt(np.mean(e ** 2))):.2f} mm")
     fig.suptitle(f"RGB error z_hat - z over the pose, l0 = {fixation_m:.1f} ({EVAL_POSES} fresh poses)")
     fig.savefig(path, dpi=90)
     plt.close(fig)
