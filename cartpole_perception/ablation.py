@@ -43,6 +43,9 @@ VARIANTS = {
     "shipped_wide": {**SHIPPED, "arch": "roi_wide"},  # twice the channels in the first three layers
     "shipped_huber": {**SHIPPED, "loss": "huber"},  # Huber loss, 5 mm
     "shipped_lr1e-3": {**SHIPPED, "lr": 1e-3},  # a third of the peak learning rate
+    # photometric augmentation (train.augment): gain +-10 %, noise 0.02 (5 of 255 grey levels)
+    "shipped_photometric": {**SHIPPED, "augment_gain": 0.1, "augment_noise": 0.02},
+    "shipped_bn_huber": {**SHIPPED, "arch": "roi_bn", "loss": "huber"},  # the two best changes together
 }
 TABLE_CAPTION = (
     "Perception recipe ablation (scripts/perception_ablation.py): one dataset per row group "

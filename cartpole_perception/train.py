@@ -52,6 +52,12 @@ class TrainConfig:
     arch: str = DEFAULT_ARCH
     loss: str = "mse"  # "huber": quadratic within huber_delta_m of z, linear beyond (robust)
     huber_delta_m: float = 0.005
+    # Photometric augmentation of training batches, geometry untouched (the camera is fixed, so a
+    # shift, flip or scale would teach poses the deployed camera never sees): each image's input
+    # is multiplied by a gain drawn from U[1 - augment_gain, 1 + augment_gain] and gets i.i.d.
+    # Gaussian noise of std augment_noise (input units: [0, 1] for RGB, metres for depth). 0: off.
+    augment_gain: float = 0.0
+    augment_noise: float = 0.0
 
     def __post_init__(self) -> None:
         if self.schedule not in SCHEDULES:
@@ -59,6 +65,9 @@ class TrainConfig:
         if self.loss not in LOSSES or not self.huber_delta_m > 0:
             raise ValueError(f"loss must be one of {LOSSES} and huber_delta_m > 0, got {self.loss!r}, "
                              f"{self.huber_delta_m}")
+        if not 0 <= self.augment_gain < 1 or self.augment_noise < 0:
+            raise ValueError(f"augment_gain must be in [0, 1) and augment_noise >= 0, got "
+                             f"{self.augment_gain}, {self.augment_noise}")
         if self.arch not in SPECS:
             raise ValueError(f"arch must be one of {tuple(SPECS)}, got {self.arch!r}")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
@@ -87,6 +96,15 @@ def _mse(net, x, y, batch: int, device) -> float:
         err = sum(torch.sum((net(_to(x[i:i + batch], device)) - y[i:i + batch].to(device)) ** 2).item()
                   for i in range(0, len(x), batch))
     return err / max(len(x), 1)
+
+
+def augment(x: torch.Tensor, cfg: TrainConfig, generator: torch.Generator) -> torch.Tensor:
+    """A training batch (N, C, h, w) with cfg's photometric augmentation (a new tensor; x itself
+    when both are off)."""
+    if not (cfg.augment_gain or cfg.augment_noise):
+        return x
+    gain = 1 + cfg.augment_gain * (2 * torch.rand((len(x), 1, 1, 1), generator=generator) - 1)
+    return x * gain + cfg.augment_noise * torch.randn(x.shape, generator=generator)
 
 
 def _to(x: torch.Tensor, device) -> torch.Tensor:
@@ -140,6 +158,7 @@ def train(dataset_dir: str, out_path: str, cfg: TrainConfig = TrainConfig(), pro
         epoch, t0 = state["epoch"], time.monotonic()
         net.train()
         order = tr[np.random.default_rng([cfg.seed, epoch]).permutation(len(tr))]
+        noise = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch)  # resumes like the order
         total = 0.0
         for b_i, i in enumerate(range(0, len(order), cfg.batch_size)):
             if on_batch is not None:
@@ -148,7 +167,7 @@ def train(dataset_dir: str, out_path: str, cfg: TrainConfig = TrainConfig(), pro
                 g["lr"] = cfg.lr * lr_factor(epoch * steps_per_epoch + b_i, total_steps, cfg)
             b = order[i:i + cfg.batch_size]
             opt.zero_grad()
-            err = net(_to(x[b], device)) - y[b].to(device)
+            err = net(_to(augment(x[b], cfg, noise), device)) - y[b].to(device)
             mse = torch.mean(err ** 2)
             loss = mse if cfg.loss == "mse" else torch.nn.functional.huber_loss(
                 err, torch.zeros_like(err), delta=cfg.huber_delta_m)

@@ -8,7 +8,7 @@ import torch
 from cartpole_perception.cnn import SPECS, FixationCNN, preprocess
 from cartpole_perception.dataset import decode_depth, encode_depth, generate, load
 from cartpole_perception.estimator import FixationEstimator, load_model
-from cartpole_perception.train import TrainConfig, checkpoint_path, lr_factor, train
+from cartpole_perception.train import TrainConfig, augment, checkpoint_path, lr_factor, train
 from cartpole_sim.plant.camera import Camera, CameraConfig
 from cartpole_sim.plant.physics import CartpoleWorld
 
@@ -131,6 +131,21 @@ def test_resume_after_an_interrupted_epoch_gives_the_uninterrupted_model(tmp_pat
     assert all(torch.equal(a[k], b[k]) for k in a)
     with pytest.raises(ValueError, match="another run"):
         train(str(data), str(cut), TrainConfig(epochs=4, batch_size=8, seed=3), progress=False)
+
+
+def test_photometric_augmentation_changes_brightness_and_adds_noise_only():
+    x = torch.rand((64, 3, 40, 30))
+    assert augment(x, TrainConfig(), torch.Generator().manual_seed(0)) is x  # off by default
+    gain_only = augment(x, TrainConfig(augment_gain=0.1), torch.Generator().manual_seed(0))
+    ratio = (gain_only / x).flatten(1)
+    assert torch.allclose(ratio, ratio[:, :1].expand_as(ratio), rtol=1e-5)  # one gain per image, no shift
+    assert 0.9 <= ratio.min() and ratio.max() <= 1.1 and ratio[:, 0].std() > 0.03
+    cfg = TrainConfig(augment_noise=0.02)
+    noisy = augment(x, cfg, torch.Generator().manual_seed(1))
+    assert (noisy - x).std().item() == pytest.approx(0.02, rel=0.05)
+    assert torch.equal(noisy, augment(x, cfg, torch.Generator().manual_seed(1)))  # seeded: resumes alike
+    with pytest.raises(ValueError, match="augment"):
+        TrainConfig(augment_gain=1.0)
 
 
 def test_learning_rate_schedules():
