@@ -26,7 +26,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # the copy); the package is imported after parsing, so that --help needs no torch
 VARIANTS = ("paper_code", "roi", "roi_batch256", "roi_onecycle_3e-3", "roi_batch32", "roi_batch128_onecycle_3e-3",
             "roi_batch32_onecycle_3e-3", "roi_batch16_onecycle_2e-3", "paper_code_batch32_onecycle_3e-3",
-            "shipped_luma", "shipped_bn", "shipped_wide", "shipped_huber", "shipped_lr1e-3")
+            "shipped_luma", "shipped_bn", "shipped_wide", "shipped_huber", "shipped_lr1e-3",
+            "shipped_photometric", "shipped_bn_huber")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,147 @@
+"""reports/conjecture/: the conjecture study's table, target check and figure (issue 35).
+
+conjecture.json is {"command", "cells": [{"sensor", "l0", "controller", "samples",
+"mean_reward", "success_rate", "roa_max_angle_deg", "roa_area", ...}]} with the rows of
+studies/conjecture.py; conjecture.md states the target of the issue, checked on the rows, and
+the table; conjecture.png draws reward and region of attraction against samples, one marker
+per family and one colour per observation.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+MODEL_BASED = ("hinf", "mpc")
+LABEL = {"hinf": "H-infinity (shipped)", "mpc": "MPC", "sac": "SAC (shipped)"}
+MARKER = {"hinf": "s", "mpc": "D", "sac": "o"}
+COLOUR = {"true": "tab:blue", "depth": "tab:orange", "rgb": "tab:green"}
+TARGET_CELLS = (("rgb", 1.0), ("rgb", 0.8))
+REWARD_TOLERANCE, SAMPLE_RATIO = 0.10, 0.25  # the issue's target: within 10 %, a quarter of the samples
+
+
+def _cell(rows: list[dict], sensor: str, l0: float) -> dict[str, dict]:
+    return {r["controller"]: r for r in rows if r["sensor"] == sensor and abs(r["l0"] - l0) < 1e-9}
+
+
+def target_check(rows: list[dict]) -> list[dict]:
+    """Per target cell and model-based family: does it reach SAC's mean reward and region of
+    attraction within 10 % with at most a quarter of SAC's samples, and which part misses."""
+    out = []
+    for sensor, l0 in TARGET_CELLS:
+        cell = _cell(rows, sensor, l0)
+        sac = cell.get("sac")
+        for fam in MODEL_BASED:
+            r = cell.get(fam)
+            if sac is None or r is None:
+                continue
+            parts = {
+                "reward_ok": r["mean_reward"] >= (1 - REWARD_TOLERANCE) * sac["mean_reward"],
+                "roa_ok": r["roa_area"] >= (1 - REWARD_TOLERANCE) * sac["roa_area"],
+                "samples_ok": r["samples"] <= SAMPLE_RATIO * sac["samples"],
+            }
+            out.append({"sensor": sensor, "l0": l0, "controller": fam, "met": all(parts.values()), **parts,
+                        "reward": r["mean_reward"], "sac_reward": sac["mean_reward"], "roa_area": r["roa_area"],
+                        "sac_roa_area": sac["roa_area"], "samples": r["samples"], "sac_samples": sac["samples"]})
+    return out
+
+
+def _target_line(c: dict) -> str:
+    miss = [k for k in ("reward", "roa", "samples") if not c[k + "_ok"]]
+    return (f"- {c['sensor']} l0 = {c['l0']:.1f}, {LABEL[c['controller']]}: reward {c['reward']:.1f} against "
+            f"SAC's {c['sac_reward']:.1f}, region of attraction {c['roa_area']:.2f} against {c['sac_roa_area']:.2f} "
+            f"of the grid, {c['samples']:,} samples against {c['sac_samples']:,}: "
+            + ("**met**" if c["met"] else f"**missed** ({', '.join(miss)})"))
+
+
+def conclusion(rows: list[dict]) -> str:
+    """Two sentences from the rows: the target's verdict, and each family's median region of
+    attraction and samples over the cells measured."""
+    checks = target_check(rows)
+    met = [c for c in checks if c["met"]]
+    if not checks:
+        return "Not measured yet."
+    if met:
+        first = ("The conjecture holds here on RGB: " + "; ".join(
+            f"{LABEL[c['controller']]} at l0 = {c['l0']:.1f} ({c['reward']:.1f} against SAC's {c['sac_reward']:.1f}, "
+            f"{c['samples']:,} samples against {c['sac_samples']:,})" for c in met) + ".")
+    else:
+        misses = sorted({k for c in checks for k in ("reward", "roa", "samples") if not c[k + "_ok"]})
+        first = ("No model-based controller meets the target on RGB at l0 = 1.0 and 0.8: each misses on "
+                 + " or ".join({"reward": "mean reward", "roa": "region of attraction",
+                                "samples": "samples"}[k] for k in misses) + ".")
+    parts = []
+    for fam in ("sac", "mpc", "hinf"):
+        fam_rows = [r for r in rows if r["controller"] == fam]
+        if fam_rows:
+            parts.append(f"{LABEL[fam]} {np.median([r['roa_area'] for r in fam_rows]):.2f} of the grid from "
+                         f"{int(np.median([r['samples'] for r in fam_rows])):,} samples")
+    return first + " Over the cells measured, the median region of attraction is " + ", ".join(parts) + "."
+
+
+def report_lines(rows: list[dict], command: str) -> list[str]:
+    grid = rows[0]["roa"] if rows else {"positions_m": [], "angles_deg": []}
+    lines = ["# The paper's conjecture: region of attraction and data spent, per family", "",
+             f"Written by `{command}` (cartpole_control/studies/conjecture.py). Every controller is the one the "
+             "graph's node loads for the cell, measured in-process with the cell's renderer and CNN: the region of "
+             f"attraction from rest on a grid of h0 in {grid['positions_m']} m and theta0 in "
+             f"{grid['angles_deg'][0] if grid['angles_deg'] else '-'}..{grid['angles_deg'][-1] if grid['angles_deg'] else '-'} "
+             "deg (a trial succeeds if it balances 500 steps; 'max angle' is the slice at h0 = 0 up to the first "
+             "failing angle, 'area' the share of the grid that succeeds), the mean reward of episodes from the "
+             "paper's random initial states (seed 12345, not a sweep's), and the environment samples the "
+             "controller was made from (identification samples, or SAC's env steps).", "",
+             "## Conclusion", "", conclusion(rows), "",
+             "## Target (issue 35)", "",
+             f"On RGB at l0 = 1.0 and 0.8, a model-based controller within {REWARD_TOLERANCE:.0%} of SAC's mean "
+             f"reward and region of attraction with at most {SAMPLE_RATIO:.0%} of SAC's samples:", ""]
+    checks = target_check(rows)
+    lines += [_target_line(c) for c in checks] or ["- not measured yet"]
+    lines += ["", "## Every cell", "",
+              "| plant | sensor | l0 | controller | samples | made from | mean reward (se) | success | "
+              "max angle [deg] | area |", "|---|---|---|---|---|---|---|---|---|---|"]
+    order = {"true": 0, "depth": 1, "rgb": 2}
+    for r in sorted(rows, key=lambda r: (r["plant"], order[r["sensor"]], -r["l0"], r["controller"])):
+        lines.append(f"| {r['plant'].replace('_', ' ')} | {r['sensor']} | {r['l0']:.1f} | {LABEL[r['controller']]} | "
+                     f"{r['samples']:,} | {r['data']} | {r['mean_reward']:.1f} ({r['stderr']:.1f}) | "
+                     f"{r['success_rate']:.2f} | {r['roa_max_angle_deg']:.0f} | {r['roa_area']:.2f} |")
+    lines += ["", "![reward and region of attraction against samples](conjecture.png)", ""]
+    return lines
+
+
+def figure(rows: list[dict], path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for r in rows:
+        for ax, key in zip(axes, ("mean_reward", "roa_area")):
+            ax.scatter(r["samples"], r[key], marker=MARKER[r["controller"]], color=COLOUR[r["sensor"]],
+                       alpha=0.4 + 0.6 * (r["l0"] - 0.6) / 0.4, edgecolor="k", linewidth=0.5)
+    for ax, label in zip(axes, ("mean reward (500: every episode balanced)", "region of attraction (share of grid)")):
+        ax.set_xscale("log")
+        ax.set_xlabel("environment samples the controller was made from")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    handles = [plt.Line2D([], [], marker=MARKER[f], linestyle="", color="grey", label=LABEL[f]) for f in MARKER]
+    handles += [plt.Line2D([], [], marker="o", linestyle="", color=c, label=s) for s, c in COLOUR.items()]
+    axes[1].legend(handles=handles, fontsize=8, loc="best")
+    fig.suptitle("Per cell: darker = higher l0 (1.0), lighter = lower (0.7)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write(rows: list[dict], out_dir: str, command: str) -> None:
+    os.makedirs(out_dir, exist_ok=True)
+    keep = ("sensor", "l0", "plant", "controller", "file", "samples", "data", "mean_reward", "success_rate",
+            "stderr", "episodes", "seed", "roa_max_angle_deg", "roa_area", "roa_area_m_deg", "roa")
+    with open(os.path.join(out_dir, "conjecture.json"), "w") as f:
+        json.dump({"command": command, "cells": [{k: r[k] for k in keep} for r in rows],
+                   "target": target_check(rows)}, f, indent=1)
+    with open(os.path.join(out_dir, "conjecture.md"), "w") as f:
+        f.write("\n".join(report_lines(rows, command)))
+    if rows:
+        figure(rows, os.path.join(out_dir, "conjecture.png"))
+

@@ -1,0 +1,65 @@
+"""The conjecture study (issue 35): samples per family, the target check, the cached rows."""
+import json
+
+import pytest
+
+from cartpole_control.studies import conjecture, conjecture_report
+
+
+def row(controller, sensor="rgb", l0=1.0, reward=400.0, area=0.5, samples=20_000):
+    return {"sensor": sensor, "l0": l0, "plant": "point_mass", "controller": controller, "file": "f",
+            "samples": samples, "data": "d", "mean_reward": reward, "success_rate": 0.5, "stderr": 1.0,
+            "episodes": 20, "seed": 12345, "roa_max_angle_deg": 4.0, "roa_area": area, "roa_area_m_deg": 1.0,
+            "roa": {"positions_m": [0.0], "angles_deg": [-2.0, 0.0, 2.0]}}
+
+
+def test_samples_are_the_identification_data_or_the_env_steps_and_say_which():
+    assert conjecture.samples_spent("sac", {"env_steps": 30981, "command": "train_sac.py --transfer-from true"}) == {
+        "samples": 30981, "data": "SAC env steps (of the true-z policy, transferred)"}
+    hinf = conjecture.samples_spent("hinf", {"samples": 20000, "method": "fullstate", "sensor": "rgb"})
+    assert hinf["samples"] == 20000 and "full state" in hinf["data"]
+    mpc = conjecture.samples_spent("mpc", {"samples": 20000, "data_sensor": "rgb", "identification": "arxhk"})
+    assert mpc["data"] == "identification, rgb z (arxhk)"
+
+
+def test_the_target_needs_reward_region_and_a_quarter_of_the_samples():
+    rows = [row("sac", reward=480.0, area=0.6, samples=100_000),
+            row("mpc", reward=440.0, area=0.56, samples=20_000),  # within 10 %, a fifth of the samples
+            row("hinf", reward=300.0, area=0.6, samples=20_000),  # misses on reward
+            row("sac", l0=0.8, reward=400.0, area=0.4, samples=60_000),
+            row("mpc", l0=0.8, reward=400.0, area=0.4, samples=20_000)]  # a third of the samples
+    checks = {(c["l0"], c["controller"]): c for c in conjecture_report.target_check(rows)}
+    assert checks[(1.0, "mpc")]["met"] and not checks[(1.0, "hinf")]["met"]
+    assert not checks[(1.0, "hinf")]["reward_ok"] and checks[(1.0, "hinf")]["samples_ok"]
+    assert not checks[(0.8, "mpc")]["met"] and not checks[(0.8, "mpc")]["samples_ok"]
+    text = conjecture_report.conclusion(rows)
+    assert text.startswith("The conjecture holds here on RGB: MPC at l0 = 1.0") and text.count(". ") == 1
+
+
+def test_the_report_files_carry_the_schema_of_the_issue(tmp_path):
+    conjecture_report.write([row("sac", samples=100_000), row("mpc")], str(tmp_path), "python scripts/conjecture.py")
+    d = json.loads((tmp_path / "conjecture.json").read_text())
+    want = {"sensor", "l0", "controller", "samples", "mean_reward", "success_rate", "roa_max_angle_deg", "roa_area"}
+    assert all(want <= set(c) for c in d["cells"]) and len(d["cells"]) == 2
+    md = (tmp_path / "conjecture.md").read_text()
+    assert "| point mass | rgb | 1.0 | MPC | 20,000 |" in md and "**met**" in md
+    assert (tmp_path / "conjecture.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("controller", ["mpc", "hinf"])
+def test_a_measured_row_is_kept_and_not_measured_again(tmp_path, monkeypatch, controller):
+    store = str(tmp_path / "rows.jsonl")
+    grid = dict(positions_m=(0.0,), angles_deg=(0.0, 13.0))
+    first = conjecture.rows([("true", 1.0)], (controller,), episodes=2, store=store, **grid)
+    r = first[0]
+    assert r["controller"] == controller and r["samples"] > 0 and r["roa"]["steps"][0][0] == 500
+    assert r["roa_area"] in (0.5, 1.0) and r["mean_reward"] > 0
+
+    def fail(*args, **kwargs):
+        raise AssertionError("measured again")
+
+    monkeypatch.setattr(conjecture, "measure", fail)
+    assert conjecture.rows([("true", 1.0)], (controller,), episodes=2, store=store, **grid) == first
+    with pytest.raises(AssertionError, match="measured again"):  # another grid is another row
+        conjecture.rows([("true", 1.0)], (controller,), episodes=2, store=store, positions_m=(0.0,),
+                        angles_deg=(0.0,))
