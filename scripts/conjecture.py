@@ -3,7 +3,7 @@
 
 For every cell (--cells, default every sensor at l0 1.0 0.9 0.8 0.7) and family (--controllers:
 the shipped H-infinity controller, the MPC controller, the SAC policy, as the graph's nodes load
-them), in-process with the cell's renderer and CNN: the region of attraction from rest on a grid
+them; and an ablation, the image cell's MPC on the model identified from true z), in-process with the cell's renderer and CNN: the region of attraction from rest on a grid
 of (h0, theta0), the mean reward of --episodes episodes from the paper's random initial states,
 and the environment samples the controller was made from. Writes OUT/conjecture.json,
 conjecture.md and conjecture.png. Rows are kept in --store as they are done, keyed by the code,
@@ -25,14 +25,16 @@ from cartpole_sim import cells as cell_names  # light: no torch before --help
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAMILIES = ("hinf", "mpc", "sac")  # cartpole_control/studies/shipped_controllers.FAMILIES
+ABLATIONS = ("mpc_true_model",)  # cartpole_control/studies/conjecture.ABLATIONS
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cells", type=cell_names.sensor_l0_arg, nargs="+", default=None, metavar="SENSOR:L0",
                     help="cells (default: every sensor at l0 1.0 0.9 0.8 0.7)")
-    ap.add_argument("--controllers", nargs="+", choices=FAMILIES, default=list(FAMILIES),
-                    help="controller families (default: all)")
+    ap.add_argument("--controllers", nargs="+", choices=FAMILIES + ABLATIONS, default=list(FAMILIES + ABLATIONS),
+                    help="controller families, and mpc_true_model: the cell's MPC on the true-z cell's model, "
+                         "an ablation on the image cells (default: all)")
     ap.add_argument("--pole-model", choices=cell_names.POLE_MODELS, default="point_mass", help="the plant")
     ap.add_argument("--episodes", type=int, default=20, help="episodes from random initial states per row")
     ap.add_argument("--positions", type=float, nargs="+", default=None, metavar="H0",

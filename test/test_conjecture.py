@@ -63,3 +63,12 @@ def test_a_measured_row_is_kept_and_not_measured_again(tmp_path, monkeypatch, co
     with pytest.raises(AssertionError, match="measured again"):  # another grid is another row
         conjecture.rows([("true", 1.0)], (controller,), episodes=2, store=store, positions_m=(0.0,),
                         angles_deg=(0.0,))
+
+
+def test_the_ablation_is_the_cells_mpc_weights_on_the_true_z_model_and_is_not_run_on_true_z(tmp_path):
+    ctrl = conjecture.mpc_on_true_model("rgb", 1.0)
+    true, rgb = (conjecture.shipped_controller("mpc", s, 1.0) for s in ("true", "rgb"))
+    assert (ctrl.model.A == true.model.A).all() and ctrl.weights == rgb.weights
+    spent = conjecture.samples_spent("mpc_true_model", {"samples": 20000})
+    assert spent["samples"] == 20000 and "ablation" in spent["data"]
+    assert conjecture.rows([("true", 1.0)], ("mpc_true_model",), store=str(tmp_path / "r.jsonl")) == []

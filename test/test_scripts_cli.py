@@ -35,6 +35,7 @@ COPIES = [
     ("bench", "CONTROLLERS", "cartpole_sim.cells", "CONTROLLERS"),
     ("collect_sysid", "SENSORS", "cartpole_sim.cells", "SENSORS"),
     ("collect_sysid", "POLE_MODELS", "cartpole_sim.plant.model", "POLE_MODELS"),
+    ("conjecture", "ABLATIONS", "cartpole_control.studies.conjecture", "ABLATIONS"),
     ("conjecture", "FAMILIES", "cartpole_control.studies.shipped_controllers", "FAMILIES"),
     ("control_report", "SYSID_ROOT", "cartpole_control.sysid.cell_data", "SYSID_ROOT"),
     ("control_report", "IO_METHODS", "cartpole_control.studies.ident_check", "IO_METHODS"),

@@ -17,6 +17,11 @@ with the cell's real renderer and CNN:
   row says), the env steps of a SAC policy's training (of the true-z policy it was transferred
   from, for the depth policies).
 
+One ablation beside the families, ``mpc_true_model``: the cell's MPC weights and filter on the
+model the true-z cell identified (same l0), run on the cell's perception. It is not a
+controller of the cell's own data (a departure the row names); it says how much of an image
+cell's gap is the model identified from the CNN's coloured error rather than the control law.
+
 Rows are kept in a result store keyed by the code of this study and the evaluation modules and
 by the controller's file and the CNN's weights, so a rerun only measures what changed.
 """
@@ -35,6 +40,10 @@ from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIO
 from cartpole_control.evaluation.rollout import evaluate
 from cartpole_control.studies.shipped_controllers import FAMILIES, shipped_controller, shipped_file
 from cartpole_control.synthesis.design import EVAL_SEED
+from cartpole_control.synthesis.mpc import MpcController, MpcWeights, mpc_path
+from cartpole_control.sysid.linear_model import LinearModel
+
+ABLATIONS = ("mpc_true_model",)
 
 STORE = os.path.join(REPO_ROOT, "runs", "conjecture", "rows.jsonl")
 CODE = ("cartpole_control/studies/conjecture.py", "cartpole_control/evaluation", "cartpole_control/sac/policy.py",
@@ -45,6 +54,8 @@ CODE = ("cartpole_control/studies/conjecture.py", "cartpole_control/evaluation",
 def samples_spent(controller: str, record: dict) -> dict:
     """{"samples", "data"}: the environment samples a controller was made from and what they
     were (a model-based controller's identification data, a SAC policy's env steps)."""
+    if controller == "mpc_true_model":
+        return {"samples": int(record["samples"]), "data": "identification, true z (ablation: not the cell's own z)"}
     if controller == "sac":
         transferred = "--transfer-from" in record.get("command", "")
         return {"samples": int(record["env_steps"]),
@@ -62,12 +73,33 @@ def controller_record(controller: str, path: str) -> dict:
         return json.load(f)
 
 
+def files(controller: str, sensor: str, fixation_m: float, pole_model: str = "point_mass") -> list[str]:
+    """The files a row's controller is made of: the shipped file of the family, or for the
+    ablation the true-z cell's MPC controller (its model) and the cell's own (its weights)."""
+    if controller == "mpc_true_model":
+        return [mpc_path("true", fixation_m, pole_model), mpc_path(sensor, fixation_m, pole_model)]
+    return [shipped_file(controller, sensor, fixation_m, pole_model)]
+
+
+def mpc_on_true_model(sensor: str, fixation_m: float, pole_model: str = "point_mass") -> MpcController:
+    """The cell's MPC weights and filter on the true-z cell's identified model."""
+    model_file, weights_file = files("mpc_true_model", sensor, fixation_m, pole_model)
+    with open(model_file) as f:
+        model = LinearModel.from_dict(json.load(f)["model"])
+    with open(weights_file) as f:
+        weights = MpcWeights(**json.load(f)["weights"])
+    return MpcController(model, weights)
+
+
 def measure(controller: str, sensor: str, fixation_m: float, pole_model: str = "point_mass", episodes: int = 20,
             positions_m=POSITIONS_M, angles_deg=ANGLES_DEG, progress=None) -> dict:
-    """One row: the family's shipped controller of the cell, its region of attraction, its
-    in-process reward and the samples it was made from."""
-    path = shipped_file(controller, sensor, fixation_m, pole_model)
-    ctrl = shipped_controller(controller, sensor, fixation_m, pole_model)
+    """One row: the family's shipped controller of the cell (or the ablation), its region of
+    attraction, its in-process reward and the samples it was made from."""
+    path = files(controller, sensor, fixation_m, pole_model)[0]
+    if controller == "mpc_true_model":
+        ctrl = mpc_on_true_model(sensor, fixation_m, pole_model)
+    else:
+        ctrl = shipped_controller(controller, sensor, fixation_m, pole_model)
     est = FixationEstimator(sensor, fixation_m)
     sim = Simulation(CartpoleParams(pole_model=pole_model), fixation_m=fixation_m, seed=EVAL_SEED,
                      render=() if sensor == "true" else (sensor,))
@@ -77,7 +109,8 @@ def measure(controller: str, sensor: str, fixation_m: float, pole_model: str = "
     finally:
         sim.close()
     return {"sensor": sensor, "l0": float(fixation_m), "plant": pole_model, "controller": controller,
-            "file": os.path.relpath(path, REPO_ROOT), **samples_spent(controller, controller_record(controller, path)),
+            "file": os.path.relpath(path, REPO_ROOT),
+            **samples_spent(controller, controller_record(controller, path)),
             "mean_reward": score["mean_reward"], "success_rate": score["success_rate"],
             "stderr": score["stderr"], "episodes": episodes, "seed": EVAL_SEED,
             "roa_max_angle_deg": roa["max_angle_deg"], "roa_area": roa["area"],
@@ -87,12 +120,12 @@ def measure(controller: str, sensor: str, fixation_m: float, pole_model: str = "
 def row_key(controller: str, sensor: str, fixation_m: float, pole_model: str, episodes: int,
             positions_m, angles_deg) -> str:
     """The store's key: this study's code, the controller's file and the cell's CNN weights."""
-    files = [file_digest(shipped_file(controller, sensor, fixation_m, pole_model))]
+    digests = [file_digest(f) for f in files(controller, sensor, fixation_m, pole_model)]
     if sensor != "true":
-        files.append(file_digest(model_path(sensor, fixation_m)))
+        digests.append(file_digest(model_path(sensor, fixation_m)))
     what = json.dumps([controller, sensor, round(float(fixation_m), 6), pole_model, episodes,
                        [float(h) for h in positions_m], [float(a) for a in angles_deg]])
-    return cache_key(what, source_digest(CODE), combine(*files))
+    return cache_key(what, source_digest(CODE), combine(*digests))
 
 
 def rows(cells, families=FAMILIES, pole_model: str = "point_mass", episodes: int = 20, store: str = STORE,
@@ -103,8 +136,9 @@ def rows(cells, families=FAMILIES, pole_model: str = "point_mass", episodes: int
     out = []
     for sensor, l0 in cells:
         for fam in families:
-            if not os.path.exists(shipped_file(fam, sensor, l0, pole_model)):
-                continue
+            if (fam in ABLATIONS and sensor == "true") or not all(
+                    os.path.exists(f) for f in files(fam, sensor, l0, pole_model)):
+                continue  # the ablation is the family itself on true z
             key = row_key(fam, sensor, l0, pole_model, episodes, positions_m, angles_deg)
             row = cache.get(key)
             if row is None:

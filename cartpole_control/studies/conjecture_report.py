@@ -14,8 +14,9 @@ import os
 import numpy as np
 
 MODEL_BASED = ("hinf", "mpc")
-LABEL = {"hinf": "H-infinity (shipped)", "mpc": "MPC", "sac": "SAC (shipped)"}
-MARKER = {"hinf": "s", "mpc": "D", "sac": "o"}
+LABEL = {"hinf": "H-infinity (shipped)", "mpc": "MPC", "sac": "SAC (shipped)",
+         "mpc_true_model": "MPC on the true-z model (ablation)"}
+MARKER = {"hinf": "s", "mpc": "D", "sac": "o", "mpc_true_model": "x"}
 COLOUR = {"true": "tab:blue", "depth": "tab:orange", "rgb": "tab:green"}
 TARGET_CELLS = (("rgb", 1.0), ("rgb", 0.8))
 REWARD_TOLERANCE, SAMPLE_RATIO = 0.10, 0.25  # the target: within 10 %, a quarter of the samples
@@ -72,7 +73,7 @@ def conclusion(rows: list[dict]) -> str:
                  + " or ".join({"reward": "mean reward", "roa": "region of attraction",
                                 "samples": "samples"}[k] for k in misses) + ".")
     parts = []
-    for fam in ("sac", "mpc", "hinf"):
+    for fam in ("sac", "mpc", "hinf"):  # the ablation is not a family
         fam_rows = [r for r in rows if r["controller"] == fam]
         if fam_rows:
             parts.append(f"{LABEL[fam]} {np.median([r['roa_area'] for r in fam_rows]):.2f} of the grid from "
@@ -101,7 +102,8 @@ def report_lines(rows: list[dict], command: str) -> list[str]:
               "| plant | sensor | l0 | controller | samples | made from | mean reward (se) | success | "
               "max angle [deg] | area |", "|---|---|---|---|---|---|---|---|---|---|"]
     order = {"true": 0, "depth": 1, "rgb": 2}
-    for r in sorted(rows, key=lambda r: (r["plant"], order[r["sensor"]], -r["l0"], r["controller"])):
+    rank = {c: i for i, c in enumerate(LABEL)}
+    for r in sorted(rows, key=lambda r: (r["plant"], order[r["sensor"]], -r["l0"], rank[r["controller"]])):
         lines.append(f"| {r['plant'].replace('_', ' ')} | {r['sensor']} | {r['l0']:.1f} | {LABEL[r['controller']]} | "
                      f"{r['samples']:,} | {r['data']} | {r['mean_reward']:.1f} ({r['stderr']:.1f}) | "
                      f"{r['success_rate']:.2f} | {r['roa_max_angle_deg']:.0f} | {r['roa_area']:.2f} |")
@@ -118,7 +120,8 @@ def figure(rows: list[dict], path: str) -> None:
     for r in rows:
         for ax, key in zip(axes, ("mean_reward", "roa_area")):
             ax.scatter(r["samples"], r[key], marker=MARKER[r["controller"]], color=COLOUR[r["sensor"]],
-                       alpha=0.4 + 0.6 * (r["l0"] - 0.6) / 0.4, edgecolor="k", linewidth=0.5)
+                       alpha=0.4 + 0.6 * (r["l0"] - 0.6) / 0.4,
+                       **({} if MARKER[r["controller"]] == "x" else {"edgecolor": "k", "linewidth": 0.5}))
     for ax, label in zip(axes, ("mean reward (500: every episode balanced)", "region of attraction (share of grid)")):
         ax.set_xscale("log")
         ax.set_xlabel("environment samples the controller was made from")

@@ -26,7 +26,8 @@ from cartpole_perception.ablation import SHIPPED
 BASE = "roi_batch32_onecycle_3e-3"  # the shipped recipe in the ablation's names
 # the study's one-change variants of BASE (cartpole_perception/ablation.py's VARIANTS); the
 # ablation's other variants change its own base (batch 64, cosine), not the shipped recipe
-CHANGES = ("shipped_luma", "shipped_bn", "shipped_wide", "shipped_huber", "shipped_lr1e-3")
+CHANGES = ("shipped_luma", "shipped_bn", "shipped_wide", "shipped_huber", "shipped_lr1e-3", "shipped_photometric",
+           "shipped_bn_huber")
 EVAL_POSES = 2000
 
 
