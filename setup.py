@@ -33,6 +33,7 @@ setup(
             "excitation_controller = cartpole_control.nodes.excitation_node:main",
             "sac_controller = cartpole_control.nodes.sac_node:main",
             "mpc_controller = cartpole_control.nodes.mpc_node:main",
+            "scheduled_controller = cartpole_control.nodes.scheduled_node:main",
             "recorder = cartpole_sim.bags.recorder_node:main",
             "live_view = cartpole_sim.live.view_node:main",
         ],

@@ -29,7 +29,8 @@ from cartpole_sim.plant.model import POLE_MODELS
 FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # the paper's l0 [m] (Tab. 1)
 SENSORS = ("true", "depth", "rgb")
 CONTROLLERS = ("hinf", "sac")  # the study's two controllers (the graph also runs zero, lqr, excitation)
-SWEEP_CONTROLLERS = CONTROLLERS + ("mpc",)  # what a sweep cell may run: the two and the MPC of issue 35
+# what a sweep cell may run: the two, and the MPC and gain-scheduled LQ of issue 35
+SWEEP_CONTROLLERS = CONTROLLERS + ("mpc", "scheduled")
 METHODS = ("fullstate", "arxhk", "n4sid")  # H-infinity's identification methods (Appendix E)
 DEFAULT_POLE_MODEL = "point_mass"
 # SAC recipes a sweep can run, and the suffix scripts/train_sac.py gives their policies: the

@@ -2,8 +2,8 @@
 """The paper's conjecture (issue 35): region of attraction and samples per controller family.
 
 For every cell (--cells, default every sensor at l0 1.0 0.9 0.8 0.7) and family (--controllers:
-the shipped H-infinity controller, the MPC controller, the SAC policy, as the graph's nodes load
-them; and an ablation, the image cell's MPC on the model identified from true z), in-process with the cell's renderer and CNN: the region of attraction from rest on a grid
+the shipped H-infinity controller, the MPC controller, the gain-scheduled LQ controller on the
+MPC's model, the SAC policy, as the graph's nodes load them; and an ablation, the image cell's MPC on the model identified from true z), in-process with the cell's renderer and CNN: the region of attraction from rest on a grid
 of (h0, theta0), the mean reward of --episodes episodes from the paper's random initial states,
 and the environment samples the controller was made from. Writes OUT/conjecture.json,
 conjecture.md and conjecture.png. Rows are kept in --store as they are done, keyed by the code,
@@ -24,7 +24,7 @@ import sys
 from cartpole_sim import cells as cell_names  # light: no torch before --help
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FAMILIES = ("hinf", "mpc", "sac")  # cartpole_control/studies/shipped_controllers.FAMILIES
+FAMILIES = ("hinf", "mpc", "scheduled", "sac")  # cartpole_control/studies/shipped_controllers.FAMILIES
 ABLATIONS = ("mpc_true_model",)  # cartpole_control/studies/conjecture.ABLATIONS
 
 

@@ -24,7 +24,7 @@ CLIENT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "live_client.p
 # Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no ROS.
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac", "mpc")  # the keys of cartpole_sim.runtime.graph.CONTROLLERS
+CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac", "mpc", "scheduled")  # the keys of cartpole_sim.runtime.graph.CONTROLLERS
 CLIENT_TOPICS = ("depth", "layout", "all")  # the keys of cartpole_sim.experiments.live_bench.CLIENT_TOPICS
 
 

@@ -37,7 +37,7 @@ import sys
 # Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no ROS.
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
-CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac", "mpc")  # the keys of cartpole_sim.runtime.graph.CONTROLLERS
+CONTROLLERS = ("zero", "lqr", "hinf", "excitation", "sac", "mpc", "scheduled")  # the keys of cartpole_sim.runtime.graph.CONTROLLERS
 POLE_MODELS = ("point_mass", "uniform_rod")  # cartpole_sim.plant.model.POLE_MODELS
 
 

@@ -45,7 +45,7 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Copies of the package's names (test/test_scripts_cli.py checks them); the package is imported
 # after parsing, so that --help needs no ROS.
-CONTROLLERS = ("hinf", "sac", "mpc")  # cartpole_sim.cells.SWEEP_CONTROLLERS
+CONTROLLERS = ("hinf", "sac", "mpc", "scheduled")  # cartpole_sim.cells.SWEEP_CONTROLLERS
 FIXATIONS = (1.0, 0.9, 0.8, 0.7)  # cartpole_sim.cells.FIXATIONS
 SAC_RECIPES = ("shipped", "paper")  # the keys of cartpole_sim.cells.SAC_RECIPES
 SENSORS = ("true", "depth", "rgb")  # cartpole_sim.cells.SENSORS
@@ -60,7 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sensors", nargs="+", choices=SENSORS, default=list(SENSORS),
                     help="what the controller sees: true z, or the CNN's estimate from a depth or RGB image")
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=["sac", "hinf"],
-                    help="the controllers of each cell (default: the paper's two; mpc: the model-predictive controller of scripts/design_mpc.py)")
+                    help="the controllers of each cell (default: the paper's two; mpc: the model-predictive "
+                         "controller of scripts/design_mpc.py; scheduled: the gain-scheduled LQ controller on "
+                         "the same model)")
     ap.add_argument("--sac-recipe", choices=tuple(SAC_RECIPES), default="shipped",
                     help="the SAC policies the sac cells run: shipped (README, SAC) or paper (Appendix F's "
                          "protocol: the z history alone, critics on it; scripts/train_sac.py --critic z "

@@ -233,11 +233,11 @@ def test_run_graph_refuses_bad_arguments():
 
 @pytest.mark.parametrize("controller, sensor, fixation", [
     ("hinf", "true", 1.0), ("sac", "true", 1.0), pytest.param("sac", "true", 0.9, marks=pytest.mark.slow), ("hinf", "depth", 1.0),
-    pytest.param("sac", "depth", 1.0, marks=pytest.mark.slow), ("mpc", "true", 1.0)])
+    pytest.param("sac", "depth", 1.0, marks=pytest.mark.slow), ("mpc", "true", 1.0), ("scheduled", "true", 1.0)])
 def test_shipped_controller_node_balances_in_the_graph(controller, sensor, fixation, domain_id):
     """The shipped H-infinity controller and SAC policy (z history and the last forces) for
     l0 = 1.0 on true z and on the depth CNN, the SAC policy for l0 = 0.9 on true z, and the MPC
-    controller (OSQP in the node) for l0 = 1.0 on true z, each in
+    controller (OSQP in the node) and the gain-scheduled LQ controller for l0 = 1.0 on true z, each in
     its node as a real process in the lockstep graph (depth: the sim renders, the perception
     node runs the shipped CNN), from the paper's initial states (U[-0.05, 0.05]^4; seed 7,
     which neither design nor training used)."""
@@ -253,7 +253,8 @@ def test_shipped_controller_node_balances_in_the_graph(controller, sensor, fixat
 @pytest.mark.parametrize("node, missing, made_by", [
     ("cartpole_control.nodes.hinf_node", "hinf_n4sid_true_l0_0.55.json", "scripts/synthesize.py"),
     ("cartpole_control.nodes.sac_node", "sac_true_l0_0.55.zip", "scripts/train_sac.py"),
-    ("cartpole_control.nodes.mpc_node", "mpc_true_l0_0.55.json", "scripts/design_mpc.py")])
+    ("cartpole_control.nodes.mpc_node", "mpc_true_l0_0.55.json", "scripts/design_mpc.py"),
+    ("cartpole_control.nodes.scheduled_node", "mpc_true_l0_0.55.json", "scripts/design_mpc.py")])
 def test_controller_node_without_its_file_fails_at_start_with_the_command(node, missing, made_by, domain_id):
     from cartpole_sim.runtime.graph import graph_env
 

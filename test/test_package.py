@@ -9,7 +9,7 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = ("sim_node", "perception_node", "zero_controller", "lqr_controller", "hinf_controller",
-         "excitation_controller", "sac_controller", "mpc_controller", "recorder")
+         "excitation_controller", "sac_controller", "mpc_controller", "scheduled_controller", "recorder")
 
 
 def test_setup_installs_ament_marker_package_xml_and_node_executables(tmp_path):

@@ -4,7 +4,8 @@ controller family, on the same axes.
 Sec. 5 of the paper conjectures that a richer model and a more sophisticated robust controller
 could match the RL controllers' regions of attraction with much less data. For every cell
 (sensor, l0, plant) and controller family (``shipped_controllers.FAMILIES``: the shipped
-H-infinity controller, the MPC controller, the SAC policy), this module measures in-process,
+H-infinity controller, the MPC controller, the gain-scheduled LQ controller on the MPC's model,
+the SAC policy), this module measures in-process,
 with the cell's real renderer and CNN:
 
 - the region of attraction (evaluation/region_of_attraction.py: steps survived from rest on

@@ -13,10 +13,10 @@ import os
 
 import numpy as np
 
-MODEL_BASED = ("hinf", "mpc")
-LABEL = {"hinf": "H-infinity (shipped)", "mpc": "MPC", "sac": "SAC (shipped)",
+MODEL_BASED = ("hinf", "mpc", "scheduled")
+LABEL = {"hinf": "H-infinity (shipped)", "mpc": "MPC", "scheduled": "gain-scheduled LQ", "sac": "SAC (shipped)",
          "mpc_true_model": "MPC on the true-z model (ablation)"}
-MARKER = {"hinf": "s", "mpc": "D", "sac": "o", "mpc_true_model": "x"}
+MARKER = {"hinf": "s", "mpc": "D", "scheduled": "v", "sac": "o", "mpc_true_model": "x"}
 COLOUR = {"true": "tab:blue", "depth": "tab:orange", "rgb": "tab:green"}
 TARGET_CELLS = (("rgb", 1.0), ("rgb", 0.8))
 REWARD_TOLERANCE, SAMPLE_RATIO = 0.10, 0.25  # the target: within 10 %, a quarter of the samples
@@ -73,7 +73,7 @@ def conclusion(rows: list[dict]) -> str:
                  + " or ".join({"reward": "mean reward", "roa": "region of attraction",
                                 "samples": "samples"}[k] for k in misses) + ".")
     parts = []
-    for fam in ("sac", "mpc", "hinf"):  # the ablation is not a family
+    for fam in ("sac", "mpc", "scheduled", "hinf"):  # the ablation is not a family
         fam_rows = [r for r in rows if r["controller"] == fam]
         if fam_rows:
             parts.append(f"{LABEL[fam]} {np.median([r['roa_area'] for r in fam_rows]):.2f} of the grid from "

@@ -137,7 +137,7 @@ def cell_inputs(cell: Cell) -> dict[str, str]:
         paths.append(controller_path(cell.sensor, cell.fixation, pole_model=cell.pole_model))
     elif cell.controller == "sac":
         paths.append(policy_path(cell.sensor, cell.fixation, cell.pole_model, cell.sac_recipe))
-    elif cell.controller == "mpc":
+    elif cell.controller in ("mpc", "scheduled"):  # the scheduled LQ runs on the MPC file's model
         paths.append(mpc_path(cell.sensor, cell.fixation, cell.pole_model))
     if cell.sensor != "true":
         paths.append(model_path(cell.sensor, cell.fixation))

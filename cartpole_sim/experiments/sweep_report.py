@@ -20,7 +20,7 @@ from cartpole_sim.paper import paper_tab1
 from cartpole_sim.result_store import REPO_ROOT, display_path
 
 ROOT = REPO_ROOT  # the repository
-PLOT_CONTROLLERS = ("sac", "hinf", "mpc")
+PLOT_CONTROLLERS = ("sac", "hinf", "mpc", "scheduled")
 
 
 def missing_models(cells) -> list[str]:
@@ -44,7 +44,7 @@ def missing_models(cells) -> list[str]:
         elif c.controller == "hinf":
             need.add((controller_path(c.sensor, c.fixation, pole_model=c.pole_model),
                       "scripts/synthesize.py" + flag))
-        elif c.controller == "mpc":
+        elif c.controller in ("mpc", "scheduled"):
             need.add((mpc_path(c.sensor, c.fixation, c.pole_model),
                       f"scripts/design_mpc.py --sensors {c.sensor} --fixations {c.fixation:g}" + flag))
     return sorted(f"{p} (made by {how})" for p, how in need if not os.path.exists(p))
@@ -207,7 +207,7 @@ def plot(cells: list[dict], path: str) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     colors = {"true": "tab:blue", "depth": "tab:orange", "rgb": "tab:green"}
-    styles = {"sac": "-o", "hinf": "--s", "mpc": "-.^"}
+    styles = {"sac": "-o", "hinf": "--s", "mpc": "-.^", "scheduled": ":v"}
     plants = sorted({x.get("pole_model", DEFAULT_POLE_MODEL) for x in cells})
     for pm in plants:
         for s in SENSORS:

@@ -25,6 +25,7 @@ CONTROLLERS = {
     "excitation": ("cartpole_control.nodes.excitation_node", "fixation"),
     "sac": ("cartpole_control.nodes.sac_node", "fixation"),
     "mpc": ("cartpole_control.nodes.mpc_node", "fixation"),
+    "scheduled": ("cartpole_control.nodes.scheduled_node", "fixation"),
 }
 SENSOR_IMAGES = {"true": "none", "depth": "depth", "rgb": "rgb"}
 IMAGE_KINDS = {"none": (), "depth": ("depth",), "rgb": ("rgb",), "both": ("depth", "rgb")}
@@ -185,9 +186,9 @@ def node_commands(spec: GraphSpec, workdir: str, run_id: str = "") -> dict[str, 
              "stats_path": os.path.join(workdir, "perception_stats.json")})
     ctrl = {"stats_path": os.path.join(workdir, "controller_stats.json"), "run_id": run_id,
             **spec.controller_params}
-    if spec.controller in ("lqr", "hinf", "sac", "mpc"):  # the model-based and the shipped controllers
+    if spec.controller in ("lqr", "hinf", "sac", "mpc", "scheduled"):  # the model-based and the shipped controllers
         ctrl["pole_model"] = spec.pole_model
-    if spec.controller in ("hinf", "sac", "mpc"):
+    if spec.controller in ("hinf", "sac", "mpc", "scheduled"):
         ctrl.setdefault("sensor", spec.sensor)
         ctrl.setdefault("fixation", float(spec.fixation))
     if spec.controller == "excitation":
