@@ -65,7 +65,8 @@ def main(argv=None) -> int:
     positions = tuple(a.positions) if a.positions else POSITIONS_M
     angles = tuple(a.angles) if a.angles else ANGLES_DEG
     command = "python scripts/conjecture.py" + "".join(f" {shlex.quote(x)}" for x in (argv if argv is not None else sys.argv[1:]))
-    with tqdm(total=len(cells) * len(a.controllers) * len(positions) * len(angles), desc="conjecture",
+    todo = conjecture.applicable(cells, a.controllers, a.pole_model)
+    with tqdm(total=len(todo) * len(positions) * len(angles), desc="conjecture",
               unit="trial") as bar:
         rows = conjecture.rows(cells, a.controllers, a.pole_model, a.episodes, a.store, positions, angles,
                                progress=lambda: bar.update(1))

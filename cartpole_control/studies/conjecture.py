@@ -129,24 +129,28 @@ def row_key(controller: str, sensor: str, fixation_m: float, pole_model: str, ep
     return cache_key(what, source_digest(CODE), combine(*digests))
 
 
+def applicable(cells, families=FAMILIES, pole_model: str = "point_mass") -> list[tuple[str, float, str]]:
+    """(sensor, l0, family) of `cells` x `families` that have their files (the ablation is left
+    out on true z, where it is the family itself)."""
+    return [(sensor, l0, fam) for sensor, l0 in cells for fam in families
+            if not (fam in ABLATIONS and sensor == "true")
+            and all(os.path.exists(f) for f in files(fam, sensor, l0, pole_model))]
+
+
 def rows(cells, families=FAMILIES, pole_model: str = "point_mass", episodes: int = 20, store: str = STORE,
          positions_m=POSITIONS_M, angles_deg=ANGLES_DEG, progress=None) -> list[dict]:
     """measure() for every (sensor, l0) of `cells` and family, from the store where it holds the
     row's key; families without a shipped file for a cell are left out."""
     cache = ResultStore(store)
     out = []
-    for sensor, l0 in cells:
-        for fam in families:
-            if (fam in ABLATIONS and sensor == "true") or not all(
-                    os.path.exists(f) for f in files(fam, sensor, l0, pole_model)):
-                continue  # the ablation is the family itself on true z
-            key = row_key(fam, sensor, l0, pole_model, episodes, positions_m, angles_deg)
-            row = cache.get(key)
-            if row is None:
-                row = cache.put({"key": key, **measure(fam, sensor, l0, pole_model, episodes, positions_m,
-                                                       angles_deg, progress)})
-            elif progress:
-                for _ in range(len(positions_m) * len(angles_deg)):
-                    progress()
-            out.append({k: v for k, v in row.items() if k != "key"})
+    for sensor, l0, fam in applicable(cells, families, pole_model):
+        key = row_key(fam, sensor, l0, pole_model, episodes, positions_m, angles_deg)
+        row = cache.get(key)
+        if row is None:
+            row = cache.put({"key": key, **measure(fam, sensor, l0, pole_model, episodes, positions_m,
+                                                   angles_deg, progress)})
+        elif progress:
+            for _ in range(len(positions_m) * len(angles_deg)):
+                progress()
+        out.append({k: v for k, v in row.items() if k != "key"})
     return out
