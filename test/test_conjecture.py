@@ -34,6 +34,9 @@ def test_the_target_needs_reward_region_and_a_quarter_of_the_samples():
     assert not checks[(0.8, "mpc")]["met"] and not checks[(0.8, "mpc")]["samples_ok"]
     text = conjecture_report.conclusion(rows)
     assert text.startswith("The conjecture holds here on RGB: MPC at l0 = 1.0") and text.count(". ") == 1
+    text = conjecture_report.conclusion(rows[1:])  # no SAC at l0 = 1.0: only l0 = 0.8 is checked
+    assert text.startswith("No model-based controller meets the target") and "MPC at l0 = 0.8" in text
+    assert text.split(". ")[0].endswith("misses on samples")
 
 
 def test_the_report_files_carry_the_schema_of_the_issue(tmp_path):

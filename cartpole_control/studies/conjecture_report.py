@@ -68,10 +68,14 @@ def conclusion(rows: list[dict]) -> str:
             f"{LABEL[c['controller']]} at l0 = {c['l0']:.1f} ({c['reward']:.1f} against SAC's {c['sac_reward']:.1f}, "
             f"{c['samples']:,} samples against {c['sac_samples']:,})" for c in met) + ".")
     else:
-        misses = sorted({k for c in checks for k in ("reward", "roa", "samples") if not c[k + "_ok"]})
-        first = ("No model-based controller meets the target on RGB at l0 = 1.0 and 0.8: each misses on "
-                 + " or ".join({"reward": "mean reward", "roa": "region of attraction",
-                                "samples": "samples"}[k] for k in misses) + ".")
+        names = {"reward": "mean reward", "roa": "region of attraction", "samples": "samples"}
+        near = min(checks, key=lambda c: (sum(not c[k + "_ok"] for k in names), -c["reward"] / max(c["sac_reward"], 1)))
+        missed = [names[k] for k in names if not near[k + "_ok"]]
+        first = (f"No model-based controller meets the target on RGB at l0 = 1.0 and 0.8; the nearest, "
+                 f"{LABEL[near['controller']]} at l0 = {near['l0']:.1f}, reaches {near['reward']:.1f} against SAC's "
+                 f"{near['sac_reward']:.1f} and {near['roa_area']:.2f} of the grid against {near['sac_roa_area']:.2f} "
+                 f"from {near['samples']:,} samples against {near['sac_samples']:,}, and misses on "
+                 + " and ".join(missed) + ".")
     parts = []
     for fam in ("sac", "mpc", "scheduled", "hinf"):  # the ablation is not a family
         fam_rows = [r for r in rows if r["controller"] == fam]
@@ -98,6 +102,19 @@ def report_lines(rows: list[dict], command: str) -> list[str]:
              f"reward and region of attraction with at most {SAMPLE_RATIO:.0%} of SAC's samples:", ""]
     checks = target_check(rows)
     lines += [_target_line(c) for c in checks] or ["- not measured yet"]
+    pairs = [(c["mpc"], c["mpc_true_model"]) for c in (_cell(rows, s, l0) for s, l0 in
+                                                         sorted({(r["sensor"], r["l0"]) for r in rows}))
+             if "mpc" in c and "mpc_true_model" in c]
+    if pairs:
+        lines += ["", "## Is the image cells' model the limit?", "",
+                  "The cell's MPC (its model identified from the CNN's estimates) against the same weights and "
+                  "filter on the model identified from true z at the same l0 (the ablation), both run on the "
+                  "cell's CNN: if the true-z model does no better, the estimates' error in the loop, not the "
+                  "model made from them, is what limits the cell.", "",
+                  "| sensor | l0 | MPC, own model: reward / area | MPC, true-z model: reward / area |",
+                  "|---|---|---|---|"]
+        lines += [f"| {a['sensor']} | {a['l0']:.1f} | {a['mean_reward']:.1f} / {a['roa_area']:.2f} | "
+                  f"{b['mean_reward']:.1f} / {b['roa_area']:.2f} |" for a, b in pairs]
     lines += ["", "## Every cell", "",
               "| plant | sensor | l0 | controller | samples | made from | mean reward (se) | success | "
               "max angle [deg] | area |", "|---|---|---|---|---|---|---|---|---|---|"]
