@@ -41,6 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="h0 [m] of the grid (default -0.4 -0.2 0 0.2 0.4)")
     ap.add_argument("--angles", type=float, nargs="+", default=None, metavar="THETA0",
                     help="theta0 [deg] of the grid (default -14 to 14 in steps of 2)")
+    ap.add_argument("--budget-cells", type=cell_names.sensor_l0_arg, nargs="*", default=[], metavar="SENSOR:L0",
+                    help="cells whose model-based families are identified again from fewer samples (the samples "
+                         "axis; needs the cell's bags, scripts/collect_sysid.py; default: none)")
+    ap.add_argument("--budgets", type=int, nargs="+", default=[2_000, 5_000, 10_000, 15_000, 20_000],
+                    metavar="SAMPLES", help="identification samples of the samples axis (default 2000 5000 10000 "
+                                            "15000 20000)")
     ap.add_argument("--store", default=os.path.join(ROOT, "runs", "conjecture", "rows.jsonl"),
                     help="where rows are kept as they are done (default runs/conjecture/rows.jsonl)")
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "conjecture"), help="where the report goes")
@@ -52,6 +58,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.episodes < 2:
         ap.error("--episodes must be >= 2")
+    if min(a.budgets) < 200:
+        ap.error("--budgets must be >= 200 samples")
     if a.angles is not None and any(abs(x) >= 15 for x in a.angles):
         ap.error("--angles must be inside the failure limit, |theta0| < 15 deg")
     if a.positions is not None and any(abs(x) >= 0.6 for x in a.positions):
@@ -59,19 +67,31 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIONS_M
-    from cartpole_control.studies import conjecture, conjecture_report
+    from cartpole_control.studies import conjecture, conjecture_budgets, conjecture_report
+    from cartpole_control.sysid.cell_data import MissingData
 
     cells = a.cells or [(s, f) for f in cell_names.FIXATIONS for s in cell_names.SENSORS]
     positions = tuple(a.positions) if a.positions else POSITIONS_M
     angles = tuple(a.angles) if a.angles else ANGLES_DEG
     command = "python scripts/conjecture.py" + "".join(f" {shlex.quote(x)}" for x in (argv if argv is not None else sys.argv[1:]))
     todo = conjecture.applicable(cells, a.controllers, a.pole_model)
-    with tqdm(total=len(todo) * len(positions) * len(angles), desc="conjecture",
+    extra = len(a.budget_cells) * len(a.budgets) * len(conjecture_budgets.FAMILIES)
+    with tqdm(total=(len(todo) + extra) * len(positions) * len(angles), desc="conjecture",
               unit="trial") as bar:
         rows = conjecture.rows(cells, a.controllers, a.pole_model, a.episodes, a.store, positions, angles,
                                progress=lambda: bar.update(1))
-    conjecture_report.write(rows, a.out, command)
-    print(conjecture_report.conclusion(rows))
+        budget_rows = []
+        try:
+            for sensor, l0 in a.budget_cells:
+                budget_rows += conjecture_budgets.budget_rows(sensor, l0, a.budgets, pole_model=a.pole_model,
+                                                              episodes=a.episodes, store=a.store,
+                                                              positions_m=positions, angles_deg=angles,
+                                                              progress=lambda: bar.update(1))
+        except MissingData as e:
+            print(f"conjecture: {e}; nothing was written", file=sys.stderr)
+            return 2
+    conjecture_report.write(rows, a.out, command, budget_rows)
+    print(conjecture_report.conclusion(rows, budget_rows))
     return 0
 
 

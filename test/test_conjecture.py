@@ -1,9 +1,14 @@
 """The conjecture study (issue 35): samples per family, the target check, the cached rows."""
 import json
 
+import numpy as np
+
 import pytest
 
-from cartpole_control.studies import conjecture, conjecture_report
+from cartpole_control.studies import conjecture, conjecture_budgets, conjecture_report
+from cartpole_control.synthesis.limits import discrete_plant
+from cartpole_control.sysid.cell_data import CellData
+from cartpole_control.sysid.linear_model import LinearModel
 
 
 def row(controller, sensor="rgb", l0=1.0, reward=400.0, area=0.5, samples=20_000):
@@ -75,3 +80,27 @@ def test_the_ablation_is_the_cells_mpc_weights_on_the_true_z_model_and_is_not_ru
     spent = conjecture.samples_spent("mpc_true_model", {"samples": 20000})
     assert spent["samples"] == 20000 and "ablation" in spent["data"]
     assert conjecture.rows([("true", 1.0)], ("mpc_true_model",), store=str(tmp_path / "r.jsonl")) == []
+
+
+def test_the_samples_axis_identifies_again_from_the_budget_and_holds_the_cells_weights(tmp_path, monkeypatch):
+    P = discrete_plant(1.0)
+    truth = LinearModel(np.asarray(P.A), np.asarray(P.B), np.asarray(P.C), float(P.dt), "zoh")
+    asked = []
+
+    def identify(sensor, l0, pole_model, samples, root):
+        asked.append(samples)
+        return truth, min(samples, 1234)
+
+    monkeypatch.setattr(conjecture_budgets.mpc_design, "identify", identify)
+    monkeypatch.setattr(conjecture_budgets, "load_cell", lambda *a: CellData("cell", [], "bags-digest"))
+    store, grid = str(tmp_path / "rows.jsonl"), dict(positions_m=(0.0,), angles_deg=(0.0,))
+    rows = conjecture_budgets.budget_rows("true", 1.0, (500, 2000), episodes=2, store=store, **grid)
+    assert asked == [500, 500, 2000, 2000] and [r["samples"] for r in rows] == [500, 500, 1234, 1234]
+    assert [r["controller"] for r in rows] == ["mpc", "scheduled"] * 2 and all(r["mean_reward"] > 0 for r in rows)
+    shipped = conjecture.shipped_controller("mpc", "true", 1.0)
+    ctrl, _ = conjecture_budgets.budget_controller("scheduled", "true", 1.0, 500)
+    assert ctrl.weights == shipped.weights and (ctrl.model.A == truth.A).all()
+    assert conjecture_budgets.budget_rows("true", 1.0, (500, 2000), episodes=2, store=store, **grid) == rows
+    assert len(asked) == 5  # the second call came from the store (the budget_controller call above made the 5th)
+    checks = conjecture_report.target_check([row("sac", sensor="true")], [])
+    assert checks == []  # the target is checked on the RGB cells only

@@ -26,53 +26,60 @@ def _cell(rows: list[dict], sensor: str, l0: float) -> dict[str, dict]:
     return {r["controller"]: r for r in rows if r["sensor"] == sensor and abs(r["l0"] - l0) < 1e-9}
 
 
-def target_check(rows: list[dict]) -> list[dict]:
-    """Per target cell and model-based family: does it reach SAC's mean reward and region of
-    attraction within 10 % with at most a quarter of SAC's samples, and which part misses."""
+def target_check(rows: list[dict], budget_rows: list[dict] = ()) -> list[dict]:
+    """Per target cell and model-based family (and each row of the samples axis): does it reach
+    SAC's mean reward and region of attraction within 10 % with at most a quarter of SAC's
+    samples, and which part misses."""
     out = []
     for sensor, l0 in TARGET_CELLS:
         cell = _cell(rows, sensor, l0)
         sac = cell.get("sac")
-        for fam in MODEL_BASED:
-            r = cell.get(fam)
+        fewer = [r for r in budget_rows if r["sensor"] == sensor and abs(r["l0"] - l0) < 1e-9]
+        for r in [cell.get(fam) for fam in MODEL_BASED] + fewer:
             if sac is None or r is None:
                 continue
+            fam = r["controller"]
             parts = {
                 "reward_ok": r["mean_reward"] >= (1 - REWARD_TOLERANCE) * sac["mean_reward"],
                 "roa_ok": r["roa_area"] >= (1 - REWARD_TOLERANCE) * sac["roa_area"],
                 "samples_ok": r["samples"] <= SAMPLE_RATIO * sac["samples"],
             }
-            out.append({"sensor": sensor, "l0": l0, "controller": fam, "met": all(parts.values()), **parts,
+            out.append({"sensor": sensor, "l0": l0, "controller": fam, "budget": r.get("budget"),
+                        "met": all(parts.values()), **parts,
                         "reward": r["mean_reward"], "sac_reward": sac["mean_reward"], "roa_area": r["roa_area"],
                         "sac_roa_area": sac["roa_area"], "samples": r["samples"], "sac_samples": sac["samples"]})
     return out
 
 
+def _name(c: dict) -> str:
+    return LABEL[c["controller"]] + ("" if c.get("budget") is None else f" identified from {c['samples']:,} samples")
+
+
 def _target_line(c: dict) -> str:
     miss = [k for k in ("reward", "roa", "samples") if not c[k + "_ok"]]
-    return (f"- {c['sensor']} l0 = {c['l0']:.1f}, {LABEL[c['controller']]}: reward {c['reward']:.1f} against "
+    return (f"- {c['sensor']} l0 = {c['l0']:.1f}, {_name(c)}: reward {c['reward']:.1f} against "
             f"SAC's {c['sac_reward']:.1f}, region of attraction {c['roa_area']:.2f} against {c['sac_roa_area']:.2f} "
             f"of the grid, {c['samples']:,} samples against {c['sac_samples']:,}: "
             + ("**met**" if c["met"] else f"**missed** ({', '.join(miss)})"))
 
 
-def conclusion(rows: list[dict]) -> str:
+def conclusion(rows: list[dict], budget_rows: list[dict] = ()) -> str:
     """Two sentences from the rows: the target's verdict, and each family's median region of
     attraction and samples over the cells measured."""
-    checks = target_check(rows)
+    checks = target_check(rows, budget_rows)
     met = [c for c in checks if c["met"]]
     if not checks:
         return "Not measured yet."
     if met:
         first = ("The conjecture holds here on RGB: " + "; ".join(
-            f"{LABEL[c['controller']]} at l0 = {c['l0']:.1f} ({c['reward']:.1f} against SAC's {c['sac_reward']:.1f}, "
+            f"{_name(c)} at l0 = {c['l0']:.1f} ({c['reward']:.1f} against SAC's {c['sac_reward']:.1f}, "
             f"{c['samples']:,} samples against {c['sac_samples']:,})" for c in met) + ".")
     else:
         names = {"reward": "mean reward", "roa": "region of attraction", "samples": "samples"}
         near = min(checks, key=lambda c: (sum(not c[k + "_ok"] for k in names), -c["reward"] / max(c["sac_reward"], 1)))
         missed = [names[k] for k in names if not near[k + "_ok"]]
         first = (f"No model-based controller meets the target on RGB at l0 = 1.0 and 0.8; the nearest, "
-                 f"{LABEL[near['controller']]} at l0 = {near['l0']:.1f}, reaches {near['reward']:.1f} against SAC's "
+                 f"{_name(near)} at l0 = {near['l0']:.1f}, reaches {near['reward']:.1f} against SAC's "
                  f"{near['sac_reward']:.1f} and {near['roa_area']:.2f} of the grid against {near['sac_roa_area']:.2f} "
                  f"from {near['samples']:,} samples against {near['sac_samples']:,}, and misses on "
                  + " and ".join(missed) + ".")
@@ -85,7 +92,7 @@ def conclusion(rows: list[dict]) -> str:
     return first + " Over the cells measured, the median region of attraction is " + ", ".join(parts) + "."
 
 
-def report_lines(rows: list[dict], command: str) -> list[str]:
+def report_lines(rows: list[dict], command: str, budget_rows: list[dict] = ()) -> list[str]:
     grid = rows[0]["roa"] if rows else {"positions_m": [], "angles_deg": []}
     lines = ["# The paper's conjecture: region of attraction and data spent, per family", "",
              f"Written by `{command}` (cartpole_control/studies/conjecture.py). Every controller is the one the "
@@ -96,12 +103,23 @@ def report_lines(rows: list[dict], command: str) -> list[str]:
              "failing angle, 'area' the share of the grid that succeeds), the mean reward of episodes from the "
              "paper's random initial states (seed 12345, not a sweep's), and the environment samples the "
              "controller was made from (identification samples, or SAC's env steps).", "",
-             "## Conclusion", "", conclusion(rows), "",
+             "## Conclusion", "", conclusion(rows, budget_rows), "",
              "## Target (issue 35)", "",
              f"On RGB at l0 = 1.0 and 0.8, a model-based controller within {REWARD_TOLERANCE:.0%} of SAC's mean "
              f"reward and region of attraction with at most {SAMPLE_RATIO:.0%} of SAC's samples:", ""]
-    checks = target_check(rows)
+    checks = target_check(rows, budget_rows)
     lines += [_target_line(c) for c in checks] or ["- not measured yet"]
+    if budget_rows:
+        lines += ["", "## The samples axis", "",
+                  "The model-based families identified again from fewer of the cell's own samples (the `orders` "
+                  "pipeline, dataset 0), with the cell's shipped MPC weights held (studies/conjecture_budgets.py), "
+                  "measured as above; SAC's row is its shipped policy.", "",
+                  "| sensor | l0 | controller | samples | mean reward (se) | success | max angle [deg] | area |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in sorted(budget_rows, key=lambda r: (r["sensor"], -r["l0"], r["controller"], r["samples"])):
+            lines.append(f"| {r['sensor']} | {r['l0']:.1f} | {LABEL[r['controller']]} | {r['samples']:,} | "
+                         f"{r['mean_reward']:.1f} ({r['stderr']:.1f}) | {r['success_rate']:.2f} | "
+                         f"{r['roa_max_angle_deg']:.0f} | {r['roa_area']:.2f} |")
     pairs = [(c["mpc"], c["mpc_true_model"]) for c in (_cell(rows, s, l0) for s, l0 in
                                                          sorted({(r["sensor"], r["l0"]) for r in rows}))
              if "mpc" in c and "mpc_true_model" in c]
@@ -128,7 +146,7 @@ def report_lines(rows: list[dict], command: str) -> list[str]:
     return lines
 
 
-def figure(rows: list[dict], path: str) -> None:
+def figure(rows: list[dict], path: str, budget_rows: list[dict] = ()) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -139,6 +157,12 @@ def figure(rows: list[dict], path: str) -> None:
             ax.scatter(r["samples"], r[key], marker=MARKER[r["controller"]], color=COLOUR[r["sensor"]],
                        alpha=0.4 + 0.6 * (r["l0"] - 0.6) / 0.4,
                        **({} if MARKER[r["controller"]] == "x" else {"edgecolor": "k", "linewidth": 0.5}))
+    for (sensor, l0, fam) in sorted({(r["sensor"], r["l0"], r["controller"]) for r in budget_rows}):
+        xs = sorted((r for r in budget_rows if (r["sensor"], r["l0"], r["controller"]) == (sensor, l0, fam)),
+                    key=lambda r: r["samples"])
+        for ax, key in zip(axes, ("mean_reward", "roa_area")):
+            ax.plot([r["samples"] for r in xs], [r[key] for r in xs], "-" + MARKER[fam], color=COLOUR[sensor],
+                    alpha=0.4 + 0.6 * (l0 - 0.6) / 0.4, markersize=4, linewidth=1)
     for ax, label in zip(axes, ("mean reward (500: every episode balanced)", "region of attraction (share of grid)")):
         ax.set_xscale("log")
         ax.set_xlabel("environment samples the controller was made from")
@@ -147,21 +171,22 @@ def figure(rows: list[dict], path: str) -> None:
     handles = [plt.Line2D([], [], marker=MARKER[f], linestyle="", color="grey", label=LABEL[f]) for f in MARKER]
     handles += [plt.Line2D([], [], marker="o", linestyle="", color=c, label=s) for s, c in COLOUR.items()]
     axes[1].legend(handles=handles, fontsize=8, loc="best")
-    fig.suptitle("Per cell: darker = higher l0 (1.0), lighter = lower (0.7)")
+    fig.suptitle("Per cell: darker = higher l0 (1.0), lighter = lower (0.7); lines: the samples axis")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
-def write(rows: list[dict], out_dir: str, command: str) -> None:
+def write(rows: list[dict], out_dir: str, command: str, budget_rows: list[dict] = ()) -> None:
     os.makedirs(out_dir, exist_ok=True)
     keep = ("sensor", "l0", "plant", "controller", "file", "samples", "data", "mean_reward", "success_rate",
             "stderr", "episodes", "seed", "roa_max_angle_deg", "roa_area", "roa_area_m_deg", "roa")
     with open(os.path.join(out_dir, "conjecture.json"), "w") as f:
         json.dump({"command": command, "cells": [{k: r[k] for k in keep} for r in rows],
-                   "target": target_check(rows)}, f, indent=1)
+                   "samples_axis": [{k: v for k, v in r.items() if k != "roa"} for r in budget_rows],
+                   "target": target_check(rows, budget_rows)}, f, indent=1)
     with open(os.path.join(out_dir, "conjecture.md"), "w") as f:
-        f.write("\n".join(report_lines(rows, command)))
+        f.write("\n".join(report_lines(rows, command, budget_rows)))
     if rows:
-        figure(rows, os.path.join(out_dir, "conjecture.png"))
+        figure(rows, os.path.join(out_dir, "conjecture.png"), budget_rows)
 

@@ -1,0 +1,93 @@
+"""The conjecture study's samples axis (issue 35, item 3): the model-based families identified
+again from fewer of the cell's own samples, measured as studies/conjecture.py measures the
+shipped controllers.
+
+For each budget, the cell's model is identified by mpc_design.identify (the `orders` ARXHK
+pipeline, dataset 0: the budget's trajectories in the order of seed 0, as Appendix E draws
+them) and closed by the MPC controller or the gain-scheduled LQ controller with the cell's
+shipped MPC weights and filter noise, held for every budget as Appendix E holds epsilon. Each
+row holds the region of attraction on the same grid and the in-process reward of the same
+episodes (seed design.EVAL_SEED) as the shipped rows, in the same store, keyed by this code,
+the bags' content, the MPC file and the CNN.
+"""
+from __future__ import annotations
+
+import json
+
+from cartpole_sim.plant.model import CartpoleParams
+from cartpole_sim.plant.simulation import Simulation
+from cartpole_sim.result_store import ResultStore, cache_key, combine, file_digest, source_digest
+
+from cartpole_perception.estimator import FixationEstimator, model_path
+
+from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIONS_M, region_of_attraction
+from cartpole_control.evaluation.rollout import evaluate
+from cartpole_control.studies.conjecture import CODE, STORE
+from cartpole_control.synthesis import mpc_design
+from cartpole_control.synthesis.design import EVAL_SEED
+from cartpole_control.synthesis.mpc import MpcController, MpcWeights, mpc_path
+from cartpole_control.synthesis.scheduled_lq import ScheduledLqController
+from cartpole_control.sysid.cell_data import SYSID_ROOT, load_cell
+
+FAMILIES = ("mpc", "scheduled")
+BUDGETS = (2_000, 5_000, 10_000, 15_000, 20_000)  # identification samples
+BUDGET_CODE = CODE + ("cartpole_control/studies/conjecture_budgets.py", "cartpole_control/synthesis/mpc_design.py",
+                      "cartpole_control/synthesis/scheduled_lq.py", "cartpole_control/sysid")
+
+
+def budget_controller(family: str, sensor: str, fixation_m: float, samples: int, pole_model: str = "point_mass",
+                      root: str = SYSID_ROOT):
+    """(the family's controller identified from `samples` of the cell's own samples with the
+    cell's shipped MPC weights, the samples used)."""
+    if family not in FAMILIES:
+        raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
+    model, used = mpc_design.identify(sensor, fixation_m, pole_model, samples=samples, root=root)
+    with open(mpc_path(sensor, fixation_m, pole_model)) as f:
+        weights = MpcWeights(**json.load(f)["weights"])
+    return (MpcController if family == "mpc" else ScheduledLqController)(model, weights), used
+
+
+def measure_controller(ctrl, sensor: str, fixation_m: float, pole_model: str = "point_mass", episodes: int = 20,
+                       positions_m=POSITIONS_M, angles_deg=ANGLES_DEG, progress=None) -> dict:
+    """A reset()/act() controller's region of attraction and in-process reward on the cell."""
+    est = FixationEstimator(sensor, fixation_m)
+    sim = Simulation(CartpoleParams(pole_model=pole_model), fixation_m=fixation_m, seed=EVAL_SEED,
+                     render=() if sensor == "true" else (sensor,))
+    try:
+        roa = region_of_attraction(sim, ctrl, est, positions_m, angles_deg, progress)
+        score = evaluate(sim, ctrl, est, episodes)
+    finally:
+        sim.close()
+    return {"mean_reward": score["mean_reward"], "success_rate": score["success_rate"], "stderr": score["stderr"],
+            "episodes": episodes, "seed": EVAL_SEED, "roa_max_angle_deg": roa["max_angle_deg"],
+            "roa_area": roa["area"], "roa_area_m_deg": roa["area_m_deg"], "roa": roa}
+
+
+def budget_rows(sensor: str, fixation_m: float, budgets=BUDGETS, families=FAMILIES, pole_model: str = "point_mass",
+                episodes: int = 20, store: str = STORE, positions_m=POSITIONS_M, angles_deg=ANGLES_DEG,
+                root: str = SYSID_ROOT, progress=None) -> list[dict]:
+    """One row per (budget, family) of the cell, from the store where it holds the row's key."""
+    cache = ResultStore(store)
+    cell = load_cell(root, sensor, fixation_m, pole_model)
+    digests = [cell.digest, file_digest(mpc_path(sensor, fixation_m, pole_model))]
+    if sensor != "true":
+        digests.append(file_digest(model_path(sensor, fixation_m)))
+    out = []
+    for samples in budgets:
+        for fam in families:
+            what = json.dumps(["budget", fam, sensor, round(float(fixation_m), 6), pole_model, int(samples), episodes,
+                               [float(h) for h in positions_m], [float(a) for a in angles_deg]])
+            key = cache_key(what, source_digest(BUDGET_CODE), combine(*digests))
+            row = cache.get(key)
+            if row is None:
+                ctrl, used = budget_controller(fam, sensor, fixation_m, samples, pole_model, root)
+                row = cache.put({"key": key, "sensor": sensor, "l0": float(fixation_m), "plant": pole_model,
+                                 "controller": fam, "budget": int(samples), "samples": used,
+                                 "data": f"identification, {sensor} z (orders pipeline), dataset 0",
+                                 **measure_controller(ctrl, sensor, fixation_m, pole_model, episodes, positions_m,
+                                                      angles_deg, progress)})
+            elif progress:
+                for _ in range(len(positions_m) * len(angles_deg)):
+                    progress()
+            out.append({k: v for k, v in row.items() if k != "key"})
+    return out
