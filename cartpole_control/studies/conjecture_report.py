@@ -113,7 +113,9 @@ def report_lines(rows: list[dict], command: str, budget_rows: list[dict] = ()) -
         lines += ["", "## The samples axis", "",
                   "The model-based families identified again from fewer of the cell's own samples (the `orders` "
                   "pipeline, dataset 0), with the cell's shipped MPC weights held (studies/conjecture_budgets.py), "
-                  "measured as above; SAC's row is its shipped policy.", "",
+                  "measured as above; SAC's row is its shipped policy. The budgets draw from the bags this "
+                  "run read; where those were recorded again, the row at the shipped controller's budget is "
+                  "another identification than the shipped file's and need not equal its row.", "",
                   "| sensor | l0 | controller | samples | mean reward (se) | success | max angle [deg] | area |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in sorted(budget_rows, key=lambda r: (r["sensor"], -r["l0"], r["controller"], r["samples"])):
