@@ -17,12 +17,14 @@ from cartpole_control.nodes.controller_node import run
 from cartpole_control.synthesis.mpc import MpcController, mpc_path
 
 
-def make(node) -> MpcController:
+def cell_mpc_file(node) -> tuple[str, str]:
+    """(path, pole model) of the MPC controller file the node's parameters name: it declares
+    ``controller_path``, ``sensor``, ``fixation``, ``pole_model`` and ``force_limit``; a missing
+    file raises FileNotFoundError naming the command that makes it."""
     node.declare_parameter("controller_path", "")
     node.declare_parameter("sensor", "true")
     node.declare_parameter("fixation", 1.0)
     node.declare_parameter("force_limit", 10.0)
-    node.declare_parameter("time_limit", 0.010)
     node.declare_parameter("pole_model", DEFAULT_POLE_MODEL)
     g = lambda name: node.get_parameter(name).value  # noqa: E731
     sensor = "true" if g("sensor") is True else str(g("sensor"))
@@ -32,6 +34,13 @@ def make(node) -> MpcController:
         raise FileNotFoundError(
             f"no MPC controller at {path}. Make it with: python scripts/design_mpc.py --sensors {sensor} "
             f"--fixations {g('fixation'):g}" + (f" --pole-model {pole}" if pole != DEFAULT_POLE_MODEL else ""))
+    return path, pole
+
+
+def make(node) -> MpcController:
+    path, pole = cell_mpc_file(node)
+    node.declare_parameter("time_limit", 0.010)
+    g = lambda name: node.get_parameter(name).value  # noqa: E731
     if not g("time_limit") > 0:
         raise ValueError(f"parameter time_limit must be > 0 [s], got {g('time_limit')}")
     return MpcController.from_file(path, g("force_limit"), pole_model=pole, time_limit_s=g("time_limit"))

@@ -41,8 +41,7 @@ from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIO
 from cartpole_control.evaluation.rollout import evaluate
 from cartpole_control.studies.shipped_controllers import FAMILIES, shipped_controller, shipped_file
 from cartpole_control.synthesis.design import EVAL_SEED
-from cartpole_control.synthesis.mpc import MpcController, MpcWeights, mpc_path
-from cartpole_control.sysid.linear_model import LinearModel
+from cartpole_control.synthesis.mpc import MpcController, load_mpc, mpc_path
 
 ABLATIONS = ("mpc_true_model",)
 
@@ -85,11 +84,7 @@ def files(controller: str, sensor: str, fixation_m: float, pole_model: str = "po
 def mpc_on_true_model(sensor: str, fixation_m: float, pole_model: str = "point_mass") -> MpcController:
     """The cell's MPC weights and filter on the true-z cell's identified model."""
     model_file, weights_file = files("mpc_true_model", sensor, fixation_m, pole_model)
-    with open(model_file) as f:
-        model = LinearModel.from_dict(json.load(f)["model"])
-    with open(weights_file) as f:
-        weights = MpcWeights(**json.load(f)["weights"])
-    return MpcController(model, weights)
+    return MpcController(load_mpc(model_file, pole_model)[0], load_mpc(weights_file, pole_model)[1])
 
 
 def measure(controller: str, sensor: str, fixation_m: float, pole_model: str = "point_mass", episodes: int = 20,
@@ -101,6 +96,15 @@ def measure(controller: str, sensor: str, fixation_m: float, pole_model: str = "
         ctrl = mpc_on_true_model(sensor, fixation_m, pole_model)
     else:
         ctrl = shipped_controller(controller, sensor, fixation_m, pole_model)
+    return {"sensor": sensor, "l0": float(fixation_m), "plant": pole_model, "controller": controller,
+            "file": os.path.relpath(path, REPO_ROOT),
+            **samples_spent(controller, controller_record(controller, path)),
+            **measure_controller(ctrl, sensor, fixation_m, pole_model, episodes, positions_m, angles_deg, progress)}
+
+
+def measure_controller(ctrl, sensor: str, fixation_m: float, pole_model: str = "point_mass", episodes: int = 20,
+                       positions_m=POSITIONS_M, angles_deg=ANGLES_DEG, progress=None) -> dict:
+    """A reset()/act() controller's region of attraction and in-process reward on the cell."""
     est = FixationEstimator(sensor, fixation_m)
     sim = Simulation(CartpoleParams(pole_model=pole_model), fixation_m=fixation_m, seed=EVAL_SEED,
                      render=() if sensor == "true" else (sensor,))
@@ -109,13 +113,9 @@ def measure(controller: str, sensor: str, fixation_m: float, pole_model: str = "
         score = evaluate(sim, ctrl, est, episodes)
     finally:
         sim.close()
-    return {"sensor": sensor, "l0": float(fixation_m), "plant": pole_model, "controller": controller,
-            "file": os.path.relpath(path, REPO_ROOT),
-            **samples_spent(controller, controller_record(controller, path)),
-            "mean_reward": score["mean_reward"], "success_rate": score["success_rate"],
-            "stderr": score["stderr"], "episodes": episodes, "seed": EVAL_SEED,
-            "roa_max_angle_deg": roa["max_angle_deg"], "roa_area": roa["area"],
-            "roa_area_m_deg": roa["area_m_deg"], "roa": roa}
+    return {"mean_reward": score["mean_reward"], "success_rate": score["success_rate"], "stderr": score["stderr"],
+            "episodes": episodes, "seed": EVAL_SEED, "roa_max_angle_deg": roa["max_angle_deg"],
+            "roa_area": roa["area"], "roa_area_m_deg": roa["area_m_deg"], "roa": roa}
 
 
 def row_key(controller: str, sensor: str, fixation_m: float, pole_model: str, episodes: int,

@@ -14,18 +14,14 @@ from __future__ import annotations
 
 import json
 
-from cartpole_sim.plant.model import CartpoleParams
-from cartpole_sim.plant.simulation import Simulation
 from cartpole_sim.result_store import ResultStore, cache_key, combine, file_digest, source_digest
 
-from cartpole_perception.estimator import FixationEstimator, model_path
+from cartpole_perception.estimator import model_path
 
-from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIONS_M, region_of_attraction
-from cartpole_control.evaluation.rollout import evaluate
-from cartpole_control.studies.conjecture import CODE, STORE
+from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIONS_M
+from cartpole_control.studies.conjecture import CODE, STORE, measure_controller
 from cartpole_control.synthesis import mpc_design
-from cartpole_control.synthesis.design import EVAL_SEED
-from cartpole_control.synthesis.mpc import MpcController, MpcWeights, mpc_path
+from cartpole_control.synthesis.mpc import MpcController, load_mpc, mpc_path
 from cartpole_control.synthesis.scheduled_lq import ScheduledLqController
 from cartpole_control.sysid.cell_data import SYSID_ROOT, load_cell
 
@@ -42,25 +38,8 @@ def budget_controller(family: str, sensor: str, fixation_m: float, samples: int,
     if family not in FAMILIES:
         raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
     model, used = mpc_design.identify(sensor, fixation_m, pole_model, samples=samples, root=root)
-    with open(mpc_path(sensor, fixation_m, pole_model)) as f:
-        weights = MpcWeights(**json.load(f)["weights"])
+    weights = load_mpc(mpc_path(sensor, fixation_m, pole_model), pole_model)[1]
     return (MpcController if family == "mpc" else ScheduledLqController)(model, weights), used
-
-
-def measure_controller(ctrl, sensor: str, fixation_m: float, pole_model: str = "point_mass", episodes: int = 20,
-                       positions_m=POSITIONS_M, angles_deg=ANGLES_DEG, progress=None) -> dict:
-    """A reset()/act() controller's region of attraction and in-process reward on the cell."""
-    est = FixationEstimator(sensor, fixation_m)
-    sim = Simulation(CartpoleParams(pole_model=pole_model), fixation_m=fixation_m, seed=EVAL_SEED,
-                     render=() if sensor == "true" else (sensor,))
-    try:
-        roa = region_of_attraction(sim, ctrl, est, positions_m, angles_deg, progress)
-        score = evaluate(sim, ctrl, est, episodes)
-    finally:
-        sim.close()
-    return {"mean_reward": score["mean_reward"], "success_rate": score["success_rate"], "stderr": score["stderr"],
-            "episodes": episodes, "seed": EVAL_SEED, "roa_max_angle_deg": roa["max_angle_deg"],
-            "roa_area": roa["area"], "roa_area_m_deg": roa["area_m_deg"], "roa": roa}
 
 
 def budget_rows(sensor: str, fixation_m: float, budgets=BUDGETS, families=FAMILIES, pole_model: str = "point_mass",

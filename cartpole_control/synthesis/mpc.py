@@ -139,11 +139,7 @@ class MpcController:
                   time_limit_s: float = 0.010) -> "MpcController":
         """Load a saved controller (save_mpc); with pole_model, refuse (ValueError) one whose
         record names the other plant."""
-        with open(path) as f:
-            d = json.load(f)
-        if pole_model is not None:
-            check_same_plant(d, pole_model, path)
-        return cls(LinearModel.from_dict(d["model"]), MpcWeights(**d["weights"]), force_limit_n, time_limit_s)
+        return cls(*load_mpc(path, pole_model), force_limit_n, time_limit_s)
 
     def reset(self) -> None:
         self.xbar[:] = 0.0
@@ -176,6 +172,16 @@ class MpcController:
         u = float(self.plan(x)[0])
         self.xbar = m.A @ x + m.B[:, 0] * u
         return u
+
+
+def load_mpc(path: str, pole_model: str | None = None) -> tuple[LinearModel, MpcWeights]:
+    """(model, weights) of a saved controller (save_mpc); with pole_model, refuse (ValueError)
+    one whose record names the other plant."""
+    with open(path) as f:
+        d = json.load(f)
+    if pole_model is not None:
+        check_same_plant(d, pole_model, path)
+    return LinearModel.from_dict(d["model"]), MpcWeights(**d["weights"])
 
 
 def save_mpc(path: str, model: LinearModel, weights: MpcWeights, record: dict) -> None:

@@ -22,14 +22,11 @@ the same samples.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
 
-from cartpole_sim.cells import check_same_plant
-
-from cartpole_control.synthesis.mpc import MpcWeights, kalman_gain, lq_terminal
+from cartpole_control.synthesis.mpc import MpcWeights, kalman_gain, load_mpc, lq_terminal
 from cartpole_control.sysid.linear_model import LinearModel
 
 
@@ -93,11 +90,8 @@ class ScheduledLqController:
                       pole_model: str | None = None) -> "ScheduledLqController":
         """The cell's MPC model, filter noise and weights (synthesis/mpc.save_mpc's file); with
         pole_model, refuse (ValueError) a file made for the other plant."""
-        with open(path) as f:
-            d = json.load(f)
-        if pole_model is not None:
-            check_same_plant(d, pole_model, path)
-        return cls(LinearModel.from_dict(d["model"]), MpcWeights(**d["weights"]), schedule, force_limit_n)
+        model, weights = load_mpc(path, pole_model)
+        return cls(model, weights, schedule, force_limit_n)
 
     def reset(self) -> None:
         self.xbar[:] = 0.0
