@@ -142,15 +142,20 @@ def rows(cells, families=FAMILIES, pole_model: str = "point_mass", episodes: int
     """measure() for every (sensor, l0) of `cells` and family, from the store where it holds the
     row's key; families without a shipped file for a cell are left out."""
     cache = ResultStore(store)
-    out = []
-    for sensor, l0, fam in applicable(cells, families, pole_model):
-        key = row_key(fam, sensor, l0, pole_model, episodes, positions_m, angles_deg)
-        row = cache.get(key)
-        if row is None:
-            row = cache.put({"key": key, **measure(fam, sensor, l0, pole_model, episodes, positions_m,
-                                                   angles_deg, progress)})
-        elif progress:
-            for _ in range(len(positions_m) * len(angles_deg)):
-                progress()
-        out.append({k: v for k, v in row.items() if k != "key"})
-    return out
+    trials = len(positions_m) * len(angles_deg)
+    return [cached_row(cache, row_key(fam, sensor, l0, pole_model, episodes, positions_m, angles_deg),
+                       lambda: measure(fam, sensor, l0, pole_model, episodes, positions_m, angles_deg, progress),
+                       trials, progress)
+            for sensor, l0, fam in applicable(cells, families, pole_model)]
+
+
+def cached_row(cache: ResultStore, key: str, make, trials: int, progress=None) -> dict:
+    """The store's row of `key` (the progress hook called once per grid trial it stands for),
+    or make() measured and put there; without the key."""
+    row = cache.get(key)
+    if row is None:
+        row = cache.put({"key": key, **make()})
+    elif progress:
+        for _ in range(trials):
+            progress()
+    return {k: v for k, v in row.items() if k != "key"}

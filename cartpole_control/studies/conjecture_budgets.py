@@ -19,7 +19,7 @@ from cartpole_sim.result_store import ResultStore, cache_key, combine, file_dige
 from cartpole_perception.estimator import model_path
 
 from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIONS_M
-from cartpole_control.studies.conjecture import CODE, STORE, measure_controller
+from cartpole_control.studies.conjecture import CODE, STORE, cached_row, measure_controller
 from cartpole_control.synthesis import mpc_design
 from cartpole_control.synthesis.mpc import MpcController, load_mpc, mpc_path
 from cartpole_control.synthesis.scheduled_lq import ScheduledLqController
@@ -57,16 +57,16 @@ def budget_rows(sensor: str, fixation_m: float, budgets=BUDGETS, families=FAMILI
             what = json.dumps(["budget", fam, sensor, round(float(fixation_m), 6), pole_model, int(samples), episodes,
                                [float(h) for h in positions_m], [float(a) for a in angles_deg]])
             key = cache_key(what, source_digest(BUDGET_CODE), combine(*digests))
-            row = cache.get(key)
-            if row is None:
-                ctrl, used = budget_controller(fam, sensor, fixation_m, samples, pole_model, root)
-                row = cache.put({"key": key, "sensor": sensor, "l0": float(fixation_m), "plant": pole_model,
-                                 "controller": fam, "budget": int(samples), "samples": used,
-                                 "data": f"identification, {sensor} z (orders pipeline), dataset 0",
-                                 **measure_controller(ctrl, sensor, fixation_m, pole_model, episodes, positions_m,
-                                                      angles_deg, progress)})
-            elif progress:
-                for _ in range(len(positions_m) * len(angles_deg)):
-                    progress()
-            out.append({k: v for k, v in row.items() if k != "key"})
+            out.append(cached_row(cache, key, lambda: budget_row(fam, sensor, fixation_m, samples, pole_model, episodes,
+                                                                 positions_m, angles_deg, root, progress),
+                                  len(positions_m) * len(angles_deg), progress))
     return out
+
+
+def budget_row(family: str, sensor: str, fixation_m: float, samples: int, pole_model: str, episodes: int,
+               positions_m, angles_deg, root: str, progress=None) -> dict:
+    """One row of the samples axis: the family identified from `samples`, measured."""
+    ctrl, used = budget_controller(family, sensor, fixation_m, samples, pole_model, root)
+    return {"sensor": sensor, "l0": float(fixation_m), "plant": pole_model, "controller": family,
+            "budget": int(samples), "samples": used, "data": f"identification, {sensor} z (orders pipeline), dataset 0",
+            **measure_controller(ctrl, sensor, fixation_m, pole_model, episodes, positions_m, angles_deg, progress)}
