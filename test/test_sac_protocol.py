@@ -42,3 +42,19 @@ def test_ladder_and_protocol_entries_read_the_runs_and_skip_transfers(tmp_path):
     (e,) = sp.protocol_entries(sweep, policy_dir=d)
     assert e["env_steps"] == 64000 and e["mean_reward"] == 470.0 and e["paper_mean_reward"] == 500.0
     assert e["critic"] == "z history" and e["trained_on"] == "true"
+
+
+def test_rung_gains_add_up_to_the_shipped_reward_and_skip_incomplete_cells(tmp_path):
+    d = str(tmp_path)
+    for rung, reward in zip([r for r, _ in sp.RUNGS], (60.0, 200.0, 450.0, 500.0)):
+        _write(policy_stem("true", 0.8, sp.rung_config(rung, policy_dir=d)), 50000, reward)
+    _write(policy_stem("true", 1.0, sp.rung_config("paper", policy_dir=d)), 64000, 480.0)  # one rung only
+    ladder = sp.ladder_entries(("true",), (1.0, 0.8), policy_dir=d)
+    (g,) = sp.rung_gains(ladder)
+    assert (g["sensor"], g["l0"]) == ("true", 0.8)
+    assert list(g["gains"].values()) == [60.0, 140.0, 250.0, 50.0]
+    assert sum(g["gains"].values()) == 500.0
+    assert "| true | 0.8 | point mass | 60.0 | +140.0 | +250.0 | +50.0 |" in sp.gains_table([g])
+    png = tmp_path / "ladder.png"
+    sp.ladder_figure(ladder, str(png))
+    assert png.stat().st_size > 10_000

@@ -114,6 +114,65 @@ def ladder_table(entries: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+def rung_gains(entries: Sequence[dict]) -> list[dict]:
+    """What each departure buys: per cell whose four rungs are all trained, the validation reward
+    of each rung minus the rung before it (the first rung's gain is its own reward). The gains of
+    a cell add up to the shipped recipe's reward."""
+    rungs = [r for r, _ in RUNGS]
+    out = []
+    for cell in sorted({(e["sensor"], e["l0"], e["plant"]) for e in entries},
+                       key=lambda c: (c[2], SENSORS.index(c[0]), -c[1])):
+        by_rung = {e["rung"]: e["mean_reward"] for e in entries if (e["sensor"], e["l0"], e["plant"]) == cell}
+        if not all(r in by_rung for r in rungs):
+            continue
+        rewards = [by_rung[r] for r in rungs]
+        out.append({"sensor": cell[0], "l0": cell[1], "plant": cell[2],
+                    "gains": dict(zip(rungs, [rewards[0]] + [b - a for a, b in zip(rewards, rewards[1:])]))})
+    return out
+
+
+def ladder_figure(entries: Sequence[dict], path: str) -> None:
+    """Bars per cell, one per rung (validation mean reward), the env steps used on each bar."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rungs = [r for r, _ in RUNGS]
+    groups = sorted({(e["sensor"], e["plant"]) for e in entries}, key=lambda g: (g[1], SENSORS.index(g[0])))
+    fig, axes = plt.subplots(1, max(len(groups), 1), figsize=(4.5 * max(len(groups), 1), 3.8), squeeze=False)
+    width = 0.8 / len(rungs)
+    for ax, (sensor, plant) in zip(axes[0], groups):
+        for k, rung in enumerate(rungs):
+            es = sorted((e for e in entries if (e["sensor"], e["plant"], e["rung"]) == (sensor, plant, rung)),
+                        key=lambda e: -e["l0"])
+            xs = [FIXATIONS.index(e["l0"]) + (k - (len(rungs) - 1) / 2) * width for e in es]
+            bars = ax.bar(xs, [e["mean_reward"] for e in es], width, label=rung, color=f"C{k}")
+            for b, e in zip(bars, es):
+                ax.text(b.get_x() + b.get_width() / 2, b.get_height() + 5, f"{e['env_steps'] / 1000:.0f}k",
+                        ha="center", va="bottom", fontsize=6, rotation=90)
+        ax.set_xticks(range(len(FIXATIONS)), [f"{f:.1f}" for f in FIXATIONS])
+        ax.set_xlabel("fixation height l0 [m]")
+        ax.set_ylabel("validation mean reward (20 episodes)")
+        ax.set_ylim(0, 580)
+        ax.set_title(f"{sensor}, {PLANT_LABEL[plant]}", fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="upper right")
+    fig.suptitle("SAC: the paper's protocol, then one departure at a time (label: env steps used)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def gains_table(gains: Sequence[dict]) -> str:
+    rungs = [r for r, _ in RUNGS]
+    lines = ["| sensor | l0 | plant | " + " | ".join(rungs) + " |", "|---|---|---|" + "---|" * len(rungs)]
+    for g in gains:
+        lines.append(f"| {g['sensor']} | {g['l0']:.1f} | {PLANT_LABEL[g['plant']]} | "
+                     + " | ".join(f"{g['gains'][r]:+.1f}" if k else f"{g['gains'][r]:.1f}"
+                                  for k, r in enumerate(rungs)) + " |")
+    return "\n".join(lines)
+
+
 def protocol_table(entries: Sequence[dict]) -> str:
     lines = ["| sensor | l0 | plant | env steps | mean reward (se) | success | paper RL mean / success |",
              "|---|---|---|---|---|---|---|"]
@@ -135,11 +194,14 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
             results += json.load(fh)
     ladder = ladder_entries() + ladder_entries(("true",), FIXATIONS, "uniform_rod")
     protocol = protocol_entries(results)
+    gains = rung_gains(ladder)
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "paper_protocol.json")
     with open(path, "w") as fh:
         json.dump({"command": command, "sweeps": [os.path.relpath(p, REPO_ROOT) for p in sweeps],
-                   "rungs": {r: c for r, c in RUNGS}, "paper_protocol": protocol, "ladder": ladder}, fh, indent=1)
+                   "rungs": {r: c for r, c in RUNGS}, "paper_protocol": protocol, "ladder": ladder,
+                   "gains": gains}, fh, indent=1)
+    ladder_figure(ladder, os.path.join(out, "ladder.png"))
     with open(os.path.join(out, "paper_protocol.md"), "w") as fh:
         fh.write("# SAC by the paper's protocol, and the ladder of departures\n\n"
                  f"`{command}` (cartpole_control/sac/protocol.py). The paper's protocol (Appendix F): the "
@@ -150,5 +212,9 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  + protocol_table(protocol) + "\n\n## The ladder\n\nOne departure added per column, "
                  "left to right, to the shipped recipe; mean reward (success rate) of the deterministic "
                  "validation (20 episodes, the training script's) at the env steps the run used. '-': "
-                 "not trained yet.\n\n" + ladder_table(ladder) + "\n")
+                 "not trained yet. Figure: `ladder.png`.\n\n" + ladder_table(ladder) + "\n\n"
+                 "## What each departure buys\n\nPer cell with all four rungs trained: the paper rung's "
+                 "reward, then each rung's reward minus the one before (they add up to the shipped "
+                 "recipe's). One seed (0) a rung, so a difference is one draw, not a mean over seeds.\n\n"
+                 + (gains_table(gains) if gains else "No cell has all four rungs yet.") + "\n")
     return path
