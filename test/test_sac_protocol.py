@@ -2,6 +2,7 @@
 import json
 import os
 
+from cartpole_control.sac import episode_log
 from cartpole_control.sac import protocol as sp
 from cartpole_control.sac.training import policy_stem
 from cartpole_sim.cells import SAC_RECIPES, sac_file
@@ -58,3 +59,19 @@ def test_rung_gains_add_up_to_the_shipped_reward_and_skip_incomplete_cells(tmp_p
     png = tmp_path / "ladder.png"
     sp.ladder_figure(ladder, str(png))
     assert png.stat().st_size > 10_000
+
+
+def test_training_trend_reads_the_first_and_last_10k_steps_of_the_episode_log(tmp_path):
+    stem = str(tmp_path / "sac_true_l0_0.70_critic-z_raw_u0_rod")
+    assert sp.training_trend(stem) is None
+    # episodes of 25 steps for 20,000 steps, then of 100 steps for 20,000 more
+    rows, steps = [], 0
+    for k in range(1, 1001):
+        reward = 25.0 if steps < 20_000 else 100.0
+        steps += int(reward)
+        rows.append((k, steps, reward, 0.0))
+        if steps >= 40_000:
+            break
+    episode_log.write_log(stem + "_episodes.csv", rows)
+    t = sp.training_trend(stem)
+    assert t == {"episodes": len(rows), "first": 25.0, "last": 100.0}

@@ -29,6 +29,7 @@ from cartpole_sim.cells import FIXATIONS, PLANT_LABEL, SENSORS
 from cartpole_sim.paper import paper_tab1
 from cartpole_sim.result_store import REPO_ROOT
 
+from cartpole_control.sac import episode_log
 from cartpole_control.sac.policy import POLICY_DIR
 from cartpole_control.sac.training import TrainingConfig, policy_stem
 
@@ -59,6 +60,24 @@ def policy_record(sensor: str, fixation_m: float, config: TrainingConfig) -> dic
     return record
 
 
+TREND_STEPS = 10_000  # env steps at each end of a run whose training episodes training_trend averages
+
+
+def training_trend(stem: str, window: int = TREND_STEPS) -> dict | None:
+    """From the episode log beside a policy (<stem>_episodes.csv): the training episodes run and
+    the mean training reward of those ending in the run's first and last `window` env steps:
+    whether the run was still learning when its budget ran out. None without a log."""
+    path = stem + "_episodes.csv"
+    if not os.path.exists(path):
+        return None
+    steps, rewards = episode_log.read_log(path)
+    if len(steps) == 0:
+        return None
+    first, last = rewards[steps <= window], rewards[steps > steps[-1] - window]
+    return {"episodes": int(len(steps)), "first": float(first.mean()) if len(first) else None,
+            "last": float(last.mean())}
+
+
 def ladder_entries(sensors: Sequence[str] = ("true", "depth"), fixations: Sequence[float] = FIXATIONS,
                    pole_model: str = "point_mass", policy_dir: str = POLICY_DIR) -> list[dict]:
     """One entry per (cell, rung) whose policy was trained on the cell's own perception:
@@ -87,11 +106,16 @@ def protocol_entries(sweep_results: Sequence[dict], policy_dir: str = POLICY_DIR
         if r["controller"] != "sac" or r.get("sac_recipe") != "paper":
             continue
         pm = r.get("pole_model", "point_mass")
-        rec = policy_record(r["sensor"], r["fixation"], TrainingConfig(**PAPER_RUNG, pole_model=pm, out_dir=policy_dir))
+        config = TrainingConfig(**PAPER_RUNG, pole_model=pm, out_dir=policy_dir)
+        rec = policy_record(r["sensor"], r["fixation"], config)
+        trend = training_trend(policy_stem(r["sensor"], r["fixation"], config))
         ref = paper.get((r["fixation"], r["sensor"], "sac"))
         out.append({"sensor": r["sensor"], "l0": r["fixation"], "plant": pm, "observation": "z (H = 200)",
                     "critic": "z history", "trained_on": r["sensor"],
                     "env_steps": None if rec is None else rec["env_steps"], "episodes": r["episodes"],
+                    "training_episodes": None if trend is None else trend["episodes"],
+                    "training_reward_first_10k": None if trend is None else trend["first"],
+                    "training_reward_last_10k": None if trend is None else trend["last"],
                     "mean_reward": r["mean_reward"], "success_rate": r["success_rate"], "stderr": r["stderr"],
                     "paper_mean_reward": None if ref is None else ref[0],
                     "paper_success_rate": None if ref is None else ref[1]})
@@ -153,10 +177,10 @@ def ladder_figure(entries: Sequence[dict], path: str) -> None:
         ax.set_xticks(range(len(FIXATIONS)), [f"{f:.1f}" for f in FIXATIONS])
         ax.set_xlabel("fixation height l0 [m]")
         ax.set_ylabel("validation mean reward (20 episodes)")
-        ax.set_ylim(0, 580)
+        ax.set_ylim(0, 700)
         ax.set_title(f"{sensor}, {PLANT_LABEL[plant]}", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="upper right")
+    axes[0][0].legend(fontsize=7, loc="upper left", ncol=2)
     fig.suptitle("SAC: the paper's protocol, then one departure at a time (label: env steps used)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -174,12 +198,16 @@ def gains_table(gains: Sequence[dict]) -> str:
 
 
 def protocol_table(entries: Sequence[dict]) -> str:
-    lines = ["| sensor | l0 | plant | env steps | mean reward (se) | success | paper RL mean / success |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| sensor | l0 | plant | env steps | training episodes (paper: 10,000) "
+             "| training reward, first / last 10k steps | mean reward (se) | success | paper RL mean / success |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for e in entries:
+        episodes = "-" if e.get("training_episodes") is None else f"{e['training_episodes']:,}"
+        first, last = e.get("training_reward_first_10k"), e.get("training_reward_last_10k")
+        trend = "-" if last is None else ("-" if first is None else f"{first:.1f}") + f" / {last:.1f}"
         paper = "-" if e["paper_mean_reward"] is None else f"{e['paper_mean_reward']:.2f} / {e['paper_success_rate']:.2f}"
         steps = "-" if e["env_steps"] is None else f"{e['env_steps']:,}"
-        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {PLANT_LABEL[e['plant']]} | {steps} "
+        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {PLANT_LABEL[e['plant']]} | {steps} | {episodes} | {trend} "
                      f"| {e['mean_reward']:.1f} ({e['stderr']:.1f}) | {e['success_rate']:.2f} | {paper} |")
     return "\n".join(lines)
 
