@@ -172,8 +172,9 @@ def summary_line(result: dict) -> dict:
     result.pop("results", None)
     stats = result.pop("controller_stats", {})
     result["controller_resets"] = stats.get("resets")
-    for key in ("reset_races", "measurements_rejected", "events_rejected"):
+    for key in ("reset_races", "measurements_rejected", "events_rejected", "dropped_before_start"):
         result[key] = stats.get(key)
+    result["repeated_answers"] = stats.get("repeated")  # answers sent again for a frame sent again
     perception = result.pop("perception_stats", None)
     if perception is not None:
         result["rejected_images"] = perception.get("rejected_images")

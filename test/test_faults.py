@@ -73,7 +73,7 @@ def test_a_burst_of_garbage_on_every_topic_is_counted_and_changes_nothing(domain
     assert r["stale_forces"] + r["future_forces"] == sent["force"]
     assert sum(r["handshakes_rejected"].values()) == sent["ack"]
     c = r["controller_stats"]
-    assert c["measurements_rejected"] + c["dropped_before_start"] == sent["fixation"]
+    assert c["measurements_rejected"] + c["dropped_before_start"] == sent["fixation"], c
     assert c["events_rejected"] == sent["episode"] and c["reset_races"] == 0
     assert r["perception_stats"]["rejected_joint_states"] == sent["joint_states"]
     assert r["foreign_total"] == 0

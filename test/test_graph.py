@@ -11,6 +11,7 @@ import pytest
 from stderr_lines import StderrLines
 
 from cartpole_sim.runtime import graph
+from cartpole_sim.runtime import protocol as proto
 from cartpole_sim.runtime.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -87,6 +88,27 @@ def test_bad_forces_are_rejected_or_clamped_and_counted(domain_id, monkeypatch, 
         assert r["lockstep_timeouts"] == 1  # the unanswered frame: stepped on with 0 N
     else:  # late answers to an earlier frame are stale too: a few on a loaded machine
         assert 1 <= r["stale_forces"] < 0.05 * r["steps"]
+
+
+def test_a_lost_answer_costs_one_resend_not_a_0_n_step(domain_id, monkeypatch, tmp_path):
+    """The faulty controller swallows frame 8 of episode 1 (as if its fixation or its force had
+    been lost on the way). With a lockstep timeout far above the 0.5 s resend, the sim publishes
+    the frame again, the controller answers it, and no frame is stepped with 0 N; the bag holds
+    each frame once."""
+    from cartpole_sim.bags.reader import BagReader
+
+    faulty = os.path.join(ROOT, "test", "faulty_controller.py")
+    monkeypatch.setitem(graph.CONTROLLERS, "faulty", (faulty, "joint_states"))
+    bag = tmp_path / "resend"
+    r = run_graph(GraphSpec(controller="faulty", episodes=2, domain_id=domain_id, bag=str(bag),
+                            sim_params={"lockstep_timeout_s": 10.0}), timeout_s=120)
+    assert r["lockstep_timeouts"] == 0 and r["frames_resent"] >= 1, r["frames_resent"]
+    assert r["mean_reward"] == 500.0 and r["stale_forces"] == 1  # frame 2's stamp at frame 3, as before
+    stats = r["controller_stats"]
+    assert stats["answered_per_episode"] == frames_per_episode(r)  # frame 8 answered, once
+    info = BagReader(str(bag)).info()
+    assert info["topics"][proto.JOINT_STATES_TOPIC]["count"] == r["published"][proto.JOINT_STATES_TOPIC]
+    assert info["topics"][proto.FORCE_TOPIC]["count"] == stats["answered"] + 3  # + the odd, future, stale ones
 
 
 def start_node(module, params, domain_id):

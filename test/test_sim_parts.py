@@ -8,8 +8,9 @@ import pytest
 from cartpole_sim.runtime.handshake import REJECTION_KINDS, EpisodeHandshake
 from cartpole_sim.runtime.loop_stats import COUNTERS, LoopStats, RunInfo, percentiles_ms, write_json
 from cartpole_sim.runtime.recorder_flow import RecorderFlow
-from cartpole_sim.runtime.stepping import FUTURE, STALE, FrameClock, LockstepWait, RealtimeSchedule, misdirected
-from cartpole_sim.runtime.watchdog import (DRAIN_TIMEOUT, LOCKSTEP_TIMEOUT, RECORDER_STALL, REPEAT_START, STARTED,
+from cartpole_sim.runtime.stepping import FUTURE, REPEATED, STALE, FrameClock, LockstepWait, RealtimeSchedule, misdirected
+from cartpole_sim.runtime.watchdog import (DRAIN_TIMEOUT, LOCKSTEP_TIMEOUT, RECORDER_STALL, REPEAT_START, RESEND_FRAME,
+                                   STARTED,
                                    STARTUP_TIMEOUT, UNACKED_START, Timeouts, Watchdog)
 
 CONTROLLER, RECORDER = "controller", "recorder"
@@ -190,8 +191,23 @@ def test_lockstep_accepts_only_the_force_of_the_awaited_frame_once():
     assert w.admit(4 * TAU_NS, 5 * TAU_NS) == STALE
     assert w.admit(6 * TAU_NS, 5 * TAU_NS) == FUTURE
     assert w.awaiting_ns == 5 * TAU_NS  # neither changed what is awaited
-    assert w.admit(5 * TAU_NS, 5 * TAU_NS) is None and w.awaiting_ns is None
-    assert w.admit(5 * TAU_NS, 5 * TAU_NS) == STALE  # a duplicate of the answer
+    assert w.admit(5 * TAU_NS, 5 * TAU_NS, force=1.5) is None and w.awaiting_ns is None
+    assert w.admit(5 * TAU_NS, 5 * TAU_NS, force=1.5) == REPEATED  # the answer again: counted apart
+    assert w.admit(5 * TAU_NS, 5 * TAU_NS, force=-2.0) == STALE  # another force for that frame
+    w.frame_published(6 * TAU_NS, now_s=50.02)
+    assert w.admit(5 * TAU_NS, 6 * TAU_NS, force=1.5) == REPEATED and w.admit(4 * TAU_NS, 6 * TAU_NS) == STALE
+
+
+def test_lockstep_resends_an_unanswered_frame_every_resend_s_until_the_timeout():
+    w = LockstepWait(timeout_s=1.0, resend_s=0.4)
+    assert not w.resend_due(1e9)  # nothing awaited
+    w.frame_published(7 * TAU_NS, now_s=50.0)
+    assert not w.resend_due(50.4) and w.resend_due(50.41)
+    assert w.resent(50.41) == 7 * TAU_NS and not w.resend_due(50.8) and w.resend_due(50.82)
+    assert not w.overdue(51.0) and w.overdue(51.01)  # the timeout counts from the first publication
+    assert w.admit(7 * TAU_NS, 7 * TAU_NS) is None and not w.resend_due(60.0)
+    with pytest.raises(ValueError):
+        LockstepWait(timeout_s=1.0, resend_s=0.0)
 
 
 def test_lockstep_is_overdue_after_its_timeout_and_gives_up_the_awaited_stamp():
@@ -334,6 +350,9 @@ class Node:
         self.calls.append(("go_on_without_recorder",))
         self.publish_frame()
 
+    def resend_frame(self, stamp_ns: int) -> None:
+        self.calls.append(("resend_frame", stamp_ns))
+
     def step_without_force(self, stamp_ns: int) -> None:
         self.calls.append(("step_without_force", stamp_ns))
 
@@ -451,10 +470,13 @@ def test_a_held_frame_goes_out_after_the_ack_timeout_as_a_recorder_stall():
 def test_a_frame_without_its_force_is_stepped_with_0_n_after_the_lockstep_timeout():
     w, node, stats = started()
     assert node.lockstep.awaiting_ns == TAU_NS and node.lockstep.published_s == 1.0
+    assert check(w, node, 1.5) == []
+    assert check(w, node, 1.51) == [RESEND_FRAME]  # first it is published again, once a resend_s
     assert check(w, node, 2.0) == []
     assert check(w, node, 2.01) == [LOCKSTEP_TIMEOUT]
-    assert node.calls == [("step_without_force", TAU_NS)] and node.lockstep.awaiting_ns is None
-    assert stats.counters["lockstep_timeouts"] == 1
+    assert node.calls == [("resend_frame", TAU_NS), ("step_without_force", TAU_NS)]
+    assert node.lockstep.awaiting_ns is None
+    assert stats.counters["lockstep_timeouts"] == 1 and stats.counters["frames_resent"] == 1
     assert check(w, node, 5.0) == []  # nothing awaited until the next frame
 
 

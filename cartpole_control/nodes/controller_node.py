@@ -70,7 +70,9 @@ class ControllerNode(Node):
         self.episode = 0
         self.episode_start_ns = -1
         self.last_answered_ns = -1
-        self.stats = {"resets": 0, "answered": 0, "dropped_before_start": 0, "reset_races": 0,
+        self.last_force: WrenchStamped | None = None  # the answer to last_answered_ns
+        self.last_measurement = None  # what it answered
+        self.stats = {"resets": 0, "answered": 0, "repeated": 0, "dropped_before_start": 0, "reset_races": 0,
                       "measurements_rejected": 0, "events_rejected": 0, "answered_per_episode": {}}
         q = proto.HANDSHAKE_QOS
         self.pub = self.create_publisher(WrenchStamped, proto.FORCE_TOPIC, q)
@@ -134,10 +136,17 @@ class ControllerNode(Node):
         """Act on a measurement only if it can be the sim's next frame: stamped in the current
         episode, on its frame grid (start + k periods), newer than the last one answered and at
         most MAX_FRAMES_AHEAD periods after it, and finite. Anything else (a forged or garbled
-        message) is counted and leaves the controller's state as it was."""
+        message) is counted and leaves the controller's state as it was. The measurement answered
+        last, seen again with its stamp (the sim published its frame again: an answer was
+        lost), gets the same force again without acting (`repeated`)."""
         t = proto.stamp_ns(stamp)
         if t < self.episode_start_ns or self.episode_start_ns < 0:
             self.stats["dropped_before_start"] += 1
+            return
+        if (t == self.last_answered_ns and self.last_force is not None
+                and np.array_equal(measurement, self.last_measurement)):
+            self.pub.publish(self.last_force)
+            self.stats["repeated"] += 1
             return
         last = max(self.last_answered_ns, self.episode_start_ns - self.tau_ns)
         if ((t - self.episode_start_ns) % self.tau_ns or not last < t <= last + MAX_FRAMES_AHEAD * self.tau_ns
@@ -153,7 +162,7 @@ class ControllerNode(Node):
         out.header.frame_id = self.frame_id
         out.wrench.force.x = u
         self.pub.publish(out)
-        self.last_answered_ns = t
+        self.last_answered_ns, self.last_force, self.last_measurement = t, out, measurement
         self.stats["answered"] += 1
         per = self.stats["answered_per_episode"]
         per[str(self.episode)] = per.get(str(self.episode), 0) + 1

@@ -4,6 +4,7 @@ Parameters: ``bag`` (the bag directory to create), ``topics`` (default: every to
 graph, protocol.TOPIC_TYPES), ``chunk_size`` (bytes), ``compression`` (none | zstd | lz4),
 ``ready_timeout_s``, ``run_id`` (run_graph sets it: only messages of that run are recorded,
 the others counted; run_identity.py), ``stats_path`` (counts written there at exit, JSON).
+A frame the lockstep sim published again (its force was late or lost) is recorded once.
 It takes part in the reset protocol: it acknowledges each episode start
 on /cartpole/episode_ack, the first one only once every recorded topic has a publisher (or
 ``ready_timeout_s`` has passed), so a sim told to expect its ack never publishes a frame
@@ -100,6 +101,8 @@ class RecorderNode(Node):
         self.t_start = time.monotonic()
         self.ready = False
         self.subs = {}
+        self.last_recorded: dict[str, tuple[int, bytes]] = {}  # per RESENT_TOPICS topic: (stamp, data)
+        self.repeats: dict[str, int] = {}  # per topic, messages not recorded as repeats of it
         for topic in topics:
             cls = _message_class(proto.TOPIC_TYPES[topic])
             self.subs[topic] = self.create_subscription(cls, topic, self._callback(topic), RECORD_QOS, raw=True)
@@ -116,7 +119,7 @@ class RecorderNode(Node):
 
     def _callback(self, topic):
         def on_message(data: bytes, info: dict) -> None:
-            if not self.of_this_run(topic or proto.EPISODE_TOPIC, data, info):
+            if not self.of_this_run(topic or proto.EPISODE_TOPIC, data, info) or self.repeated(topic, data):
                 return
             if topic is not None:
                 self.record(topic, data, info)
@@ -146,6 +149,23 @@ class RecorderNode(Node):
             if held is not None:
                 self.record(proto.CLOCK_TOPIC, *held)
         return True
+
+    def repeated(self, topic: str | None, data: bytes) -> bool:
+        """The message just recorded on a frame topic (protocol.RESENT_TOPICS), byte for byte,
+        again: a frame the sim published again and its answers. Counted in ``repeated``, not
+        recorded twice; a different message with the same stamp (a stale force) is recorded."""
+        if topic not in proto.RESENT_TOPICS:
+            return False
+        try:
+            stamp, _ = header_of(data)
+        except ValueError:
+            return False  # recorded as it came (of_this_run let it through: no run id)
+        last = self.last_recorded.get(topic)
+        if last is not None and last[0] == stamp and last[1] == data:
+            self.repeats[topic] = self.repeats.get(topic, 0) + 1
+            return True
+        self.last_recorded[topic] = (stamp, bytes(data))
+        return False
 
     def record(self, topic: str, data: bytes, info: dict) -> None:
         if topic not in self.writer.topics:
@@ -213,7 +233,8 @@ class RecorderNode(Node):
         stats_path = self.get_parameter("stats_path").value
         if stats_path:
             with open(stats_path, "w") as f:
-                json.dump({"recorded": self.writer.counts, "foreign": self.identity.foreign}, f)
+                json.dump({"recorded": self.writer.counts, "repeated": self.repeats,
+                           "foreign": self.identity.foreign}, f)
         path = self.writer.close()
         counts = ", ".join(f"{t}: {n}" for t, n in self.writer.counts.items())
         print(f"cartpole_recorder: closed {path} ({counts})", file=sys.stderr)

@@ -4,8 +4,10 @@ Publishes frames (JointState, /clock and, as asked, depth and RGB Images with Ca
 episode events, and steps on /cartpole/force in one of two modes:
 
 - ``lockstep``: frame k is published, and the sim steps when the force stamped with frame k's
-  stamp arrives. Timeout policy: if no such force arrives within ``lockstep_timeout_s`` of
-  wall time, the sim applies 0 N for that period, counts a timeout and warns.
+  stamp arrives. Timeout policy: every 0.5 s without that force the frame is published again
+  (a message lost on any hop costs a resend; the nodes answer a repeated stamp as they did the
+  first time); if none arrives within ``lockstep_timeout_s`` of wall time, the sim applies 0 N
+  for that period, counts a timeout and warns.
 - ``realtime``: the sim steps every 0.02 s of wall time (deadline-driven: a late wake-up
   steps every period that has passed), holding the latest accepted force (zero-order hold,
   reset to 0 N at each episode start). A step whose frame got no answer in time counts as a
@@ -166,6 +168,7 @@ class SimNode(Node):
         self.camera_info = camera_info_msg(camera)
         self.camera_info.header.frame_id = self.identity.frame(proto.CAMERA_FRAME)
         self.frame_id = self.identity.frame()
+        self.last_frame: list = []  # (publisher, message) of the frame last published
         self.done = False
         self.exit_code = 0
         self._last_warn = 0.0
@@ -194,18 +197,23 @@ class SimNode(Node):
             self.camera_info.header.stamp = stamp
             self.pub_info.publish(self.camera_info)
             self.flow.count(proto.CAMERA_INFO_TOPIC)
+        # what a lockstep resend publishes again: the images and the joint states, in this order
+        self.last_frame = []
         if frame.depth is not None:
             m = image_msg(frame.depth, "32FC1")
             m.header.stamp = stamp
             m.header.frame_id = self.camera_info.header.frame_id
             self.pub_depth.publish(m)
             self.flow.count(proto.DEPTH_TOPIC)
+            self.last_frame.append((self.pub_depth, m))
         if frame.rgb is not None:
             m = image_msg(frame.rgb, "rgb8")
             m.header.stamp = stamp
             m.header.frame_id = self.camera_info.header.frame_id
             self.pub_color.publish(m)
             self.flow.count(proto.COLOR_TOPIC)
+            self.last_frame.append((self.pub_color, m))
+        self.last_frame.append((self.pub_joints, js))
         now = time.monotonic()
         self.stats.frame_published(now)
         if self.lockstep is not None:
@@ -311,8 +319,10 @@ class SimNode(Node):
         stamp = proto.stamp_ns(msg.header.stamp)
         if self.done or self.flow.draining:
             return
-        gate = self.lockstep if self.lockstep is not None else self.realtime
-        dropped = gate.admit(stamp, self.clock.now_ns)
+        if self.lockstep is not None:
+            dropped = self.lockstep.admit(stamp, self.clock.now_ns, force=msg.wrench.force.x)
+        else:
+            dropped = self.realtime.admit(stamp, self.clock.now_ns)
         if dropped is not None:
             self.stats.count(dropped)
             return
@@ -410,6 +420,15 @@ class SimNode(Node):
             f"{self.flow.published.get(proto.JOINT_STATES_TOPIC, 0)}); going on without waiting for it "
             f"until it catches up")
         self.publish_frame()
+
+    def resend_frame(self, stamp_ns: int) -> None:
+        """Publish the awaited frame again, unchanged (not counted for the recorders' flow
+        control: they record a stamp once)."""
+        self.get_logger().warning(
+            f"no force for frame {stamp_ns} ns within {self.lockstep.resend_s} s; publishing it again",
+            throttle_duration_sec=1.0)
+        for pub, msg in self.last_frame:
+            pub.publish(msg)
 
     def step_without_force(self, stamp_ns: int) -> None:
         self.get_logger().warning(

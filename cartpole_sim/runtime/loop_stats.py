@@ -16,8 +16,8 @@ import numpy as np
 from cartpole_sim.plant.episode import MAX_STEPS
 
 # The loop's counters, in the order the summary lists them.
-COUNTERS = ("stale_forces", "future_forces", "lockstep_timeouts", "late_commands", "missed_periods",
-            "unacked_starts", "frames_held_for_recorder", "recorder_stalls")
+COUNTERS = ("stale_forces", "future_forces", "repeated_forces", "lockstep_timeouts", "frames_resent",
+            "late_commands", "missed_periods", "unacked_starts", "frames_held_for_recorder", "recorder_stalls")
 
 
 @dataclass(frozen=True)

@@ -72,6 +72,10 @@ TOPIC_TYPES = {
     FORCE_TOPIC: "geometry_msgs/msg/WrenchStamped",
 }
 
+# The topics on which a lockstep frame published again (stepping.LockstepWait) repeats a stamp:
+# the frame's images and joint states, and the fixation and force that answer them, each byte
+# for byte as before. A recorder records such a repeat once.
+RESENT_TOPICS = (DEPTH_TOPIC, COLOR_TOPIC, JOINT_STATES_TOPIC, FIXATION_TOPIC, FORCE_TOPIC)
 CAMERA_FRAME = "camera_optical_frame"
 CART_JOINT_NAME, POLE_JOINT_NAME = "cart_slider", "pole_hinge"
 EPISODE_STATUS_NAME = "cartpole/episode"

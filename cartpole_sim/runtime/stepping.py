@@ -1,19 +1,25 @@
 """When the sim steps and which force it accepts, in both modes, without ROS.
 
 - ``FrameClock``: the sim time of the frames, one control period a step [ns].
-- ``LockstepWait`` (mode lockstep): frame k awaits the force stamped with frame k's stamp; after
-  ``timeout_s`` of wall time without it the sim steps with 0 N.
+- ``LockstepWait`` (mode lockstep): frame k awaits the force stamped with frame k's stamp; every
+  ``resend_s`` without it the frame is published again (a message lost on any hop of the loop
+  costs one resend, not the episode); after ``timeout_s`` the sim steps with 0 N.
 - ``RealtimeSchedule`` (mode realtime): a step every period of wall time, deadline-driven, with
   the newest accepted force held (zero-order hold).
 
 In both modes a force is accepted only for the frame it answers (lockstep: the frame awaiting
 its force; realtime: the current frame, once); any other is counted by kind and changes
 nothing the sim accepts next: ``stale_forces`` if stamped before the current frame,
-``future_forces`` if after it. Wall times are seconds of a monotonic clock; stamps are ns.
+``future_forces`` if after it. The one exception is a lockstep force repeating the one
+accepted last, same stamp and value (the answer to a frame published again, whose first
+answer came after all): ``repeated_forces``, harmless. Wall times are seconds of a monotonic clock; stamps are ns.
 """
 from __future__ import annotations
 
-STALE, FUTURE = "stale_forces", "future_forces"
+STALE, FUTURE, REPEATED = "stale_forces", "future_forces", "repeated_forces"
+# A frame without its force is published again after this long [s]: well above the loop's
+# worst latency seen under load (p99 13 ms, max 24 ms on 2 loaded cores), well below the timeout.
+RESEND_S = 0.5
 
 
 def misdirected(stamp_ns: int, now_ns: int) -> str:
@@ -51,24 +57,48 @@ class FrameClock:
 
 
 class LockstepWait:
-    """Lockstep: the frame that awaits its force, since when, and the timeout [s]."""
+    """Lockstep: the frame that awaits its force, since when, and the timeout [s].
 
-    def __init__(self, timeout_s: float) -> None:
+    Delivery is at least once: a frame whose force has not come within ``resend_s`` is
+    published again (same stamp, same data) until ``timeout_s`` after its first publication.
+    The nodes downstream answer a repeated stamp with the answer they gave it (idempotent), so
+    a resend changes nothing but the lost message; a force repeating the one accepted last is
+    counted as ``repeated_forces`` and dropped."""
+
+    def __init__(self, timeout_s: float, resend_s: float = RESEND_S) -> None:
+        if not 0 < resend_s:
+            raise ValueError(f"resend_s must be positive, got {resend_s!r}")
         self.timeout_s = timeout_s
+        self.resend_s = resend_s
         self.awaiting_ns: int | None = None  # stamp of the frame awaiting its force
-        self.published_s = 0.0  # wall time that frame was published [s]
+        self.published_s = 0.0  # wall time that frame was first published [s]
+        self.sent_s = 0.0  # wall time it was last (re)published [s]
+        self.accepted: tuple[int, float | None] | None = None  # (stamp [ns], force [N]) accepted last
 
     def frame_published(self, stamp_ns: int, now_s: float) -> None:
         """Frame `stamp_ns` went out at `now_s` [s]; it awaits its force."""
-        self.awaiting_ns, self.published_s = stamp_ns, now_s
+        self.awaiting_ns, self.published_s, self.sent_s = stamp_ns, now_s, now_s
 
-    def admit(self, stamp_ns: int, now_ns: int) -> str | None:
-        """None if a force stamped `stamp_ns` answers the awaited frame (it is no longer
-        awaited), else the counter it goes to (`STALE` or `FUTURE`)."""
+    def admit(self, stamp_ns: int, now_ns: int, force: float | None = None) -> str | None:
+        """None if a force [N] stamped `stamp_ns` answers the awaited frame (it is no longer
+        awaited), else the counter it goes to: `REPEATED` for the force accepted last again
+        (same stamp, same value), else `STALE` or `FUTURE`."""
         if stamp_ns != self.awaiting_ns:
+            if (stamp_ns, force) == self.accepted:
+                return REPEATED
             return misdirected(stamp_ns, now_ns)
-        self.awaiting_ns = None
+        self.awaiting_ns, self.accepted = None, (stamp_ns, force)
         return None
+
+    def resend_due(self, now_s: float) -> bool:
+        """The awaited frame has gone `resend_s` [s] without its force since it was last sent."""
+        return self.awaiting_ns is not None and now_s - self.sent_s > self.resend_s
+
+    def resent(self, now_s: float) -> int:
+        """The awaited frame was published again at `now_s` [s]; returns its stamp [ns]. The
+        timeout still counts from its first publication."""
+        self.sent_s = now_s
+        return self.awaiting_ns
 
     def overdue(self, now_s: float) -> bool:
         """A frame has awaited its force more than `timeout_s` [s]."""

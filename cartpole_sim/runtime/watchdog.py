@@ -13,7 +13,8 @@ Checked in this order at every call of ``Watchdog.check`` (the node calls it eve
 5. a frame held back for a lagging recorder for ``ack_s`` is published: the recorder is
    declared stalled and no frame waits for it until it catches up (``recorder_stall``);
 6. lockstep: a frame without its force after the LockstepWait's ``timeout_s`` is stepped
-   with 0 N (``lockstep_timeout``).
+   with 0 N (``lockstep_timeout``); before that, every ``resend_s`` without it, it is
+   published again (``resend_frame``, counted as ``frames_resent``).
 
 The watchdog changes the plain parts' state and counts; what touches the graph (publishing,
 logging, stopping) it asks of ``WatchdogActions``, which the node implements. Times are
@@ -35,6 +36,7 @@ START_REPEAT_S = 0.5  # an unacknowledged episode start is published again after
 STARTED, STARTUP_TIMEOUT = "started", "startup_timeout"
 REPEAT_START, UNACKED_START = "repeat_start", "unacked_start"
 DRAIN_TIMEOUT, RECORDER_STALL, LOCKSTEP_TIMEOUT = "drain_timeout", "recorder_stall", "lockstep_timeout"
+RESEND_FRAME = "resend_frame"
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,9 @@ class WatchdogActions(Protocol):
 
     def go_on_without_recorder(self) -> None:
         """A recorder is stalled: publish the frame held back for it."""
+
+    def resend_frame(self, stamp_ns: int) -> None:
+        """Frame `stamp_ns` has waited `resend_s` for its force: publish it again, unchanged."""
 
     def step_without_force(self, stamp_ns: int) -> None:
         """Frame `stamp_ns` got no force in time: step it with 0 N."""
@@ -118,6 +123,10 @@ class Watchdog:
             fired.append(LOCKSTEP_TIMEOUT)
             self.stats.count("lockstep_timeouts")
             act.step_without_force(self.lockstep.give_up())
+        elif self.lockstep is not None and self.lockstep.resend_due(now_s):
+            fired.append(RESEND_FRAME)
+            self.stats.count("frames_resent")
+            act.resend_frame(self.lockstep.resent(now_s))
         return fired
 
     def _check_startup(self, now_s: float, act: WatchdogActions) -> list[str]:
