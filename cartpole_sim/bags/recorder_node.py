@@ -164,7 +164,7 @@ class RecorderNode(Node):
         if last is not None and last[0] == stamp and last[1] == data:
             self.repeats[topic] = self.repeats.get(topic, 0) + 1
             return True
-        self.last_recorded[topic] = (stamp, bytes(data))
+        self.last_recorded[topic] = (stamp, data)
         return False
 
     def record(self, topic: str, data: bytes, info: dict) -> None:
