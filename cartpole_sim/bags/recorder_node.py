@@ -102,7 +102,7 @@ class RecorderNode(Node):
         self.ready = False
         self.subs = {}
         self.last_recorded: dict[str, tuple[int, bytes]] = {}  # per RESENT_TOPICS topic: (stamp, data)
-        self.repeats: dict[str, int] = {}  # per topic, messages not recorded as repeats of it
+        self.repeats: dict[str, int] = {}  # per topic, repeats not recorded (``repeated``)
         for topic in topics:
             cls = _message_class(proto.TOPIC_TYPES[topic])
             self.subs[topic] = self.create_subscription(cls, topic, self._callback(topic), RECORD_QOS, raw=True)

@@ -12,7 +12,8 @@ its force; realtime: the current frame, once); any other is counted by kind and 
 nothing the sim accepts next: ``stale_forces`` if stamped before the current frame,
 ``future_forces`` if after it. The one exception is a lockstep force repeating the one
 accepted last, same stamp and value (the answer to a frame published again, whose first
-answer came after all): ``repeated_forces``, harmless. Wall times are seconds of a monotonic clock; stamps are ns.
+answer came after all): ``repeated_forces``, harmless. Wall times are seconds of a monotonic
+clock; stamps are ns.
 """
 from __future__ import annotations
 
