@@ -45,6 +45,17 @@ def test_ladder_and_protocol_entries_read_the_runs_and_skip_transfers(tmp_path):
     assert e["critic"] == "z history" and e["trained_on"] == "true"
 
 
+def test_a_transferred_rung_is_read_from_the_extra_directory_trained_on_the_cell(tmp_path):
+    shipped, ladder_dir = str(tmp_path / "policies"), str(tmp_path / "ladder")
+    last = "+ difference basis (shipped)"
+    _write(policy_stem("depth", 1.0, sp.rung_config(last, policy_dir=shipped)), 31000, 500.0, trained_on="true")
+    assert sp.ladder_entries(("depth",), (1.0,), policy_dir=shipped, extra_dirs=(ladder_dir,)) == []
+    _write(policy_stem("depth", 1.0, sp.rung_config(last, policy_dir=ladder_dir)), 42000, 490.0)
+    (e,) = sp.ladder_entries(("depth",), (1.0,), policy_dir=shipped, extra_dirs=(ladder_dir,))
+    assert (e["rung"], e["env_steps"], e["mean_reward"]) == (last, 42000, 490.0)
+    assert e["policy"].endswith(os.path.join("ladder", "sac_depth_l0_1.00.zip"))
+
+
 def test_rung_gains_add_up_to_the_shipped_reward_and_skip_incomplete_cells(tmp_path):
     d = str(tmp_path)
     for rung, reward in zip([r for r, _ in sp.RUNGS], (60.0, 200.0, 450.0, 500.0)):

@@ -78,22 +78,37 @@ def training_trend(stem: str, window: int = TREND_STEPS) -> dict | None:
             "last": float(last.mean())}
 
 
+# The shipped depth policies are the true-z ones transferred (README, SAC), so the ladder's last
+# rung on depth is trained on depth into its own directory, leaving the shipped policies alone:
+#   python scripts/train_sac.py --fixations 1.0 --sensors depth --out-dir reports/sac/ladder_trained_on_depth
+LADDER_POLICY_DIR = os.path.join(REPO_ROOT, "reports", "sac", "ladder_trained_on_depth")
+
+
 def ladder_entries(sensors: Sequence[str] = ("true", "depth"), fixations: Sequence[float] = FIXATIONS,
-                   pole_model: str = "point_mass", policy_dir: str = POLICY_DIR) -> list[dict]:
+                   pole_model: str = "point_mass", policy_dir: str = POLICY_DIR,
+                   extra_dirs: Sequence[str] = ()) -> list[dict]:
     """One entry per (cell, rung) whose policy was trained on the cell's own perception:
-    env steps used, the deterministic validation's mean reward and success rate."""
+    env steps used, the deterministic validation's mean reward and success rate. A rung whose
+    policy in policy_dir is missing or a transfer is looked for in extra_dirs, in order; the entry
+    names the policy it read (``policy``, relative to the repository)."""
     out = []
     for s in sensors:
         for f in fixations:
             for rung, _ in RUNGS:
-                rec = policy_record(s, f, rung_config(rung, pole_model, policy_dir))
+                rec, stem = None, None
+                for d in (policy_dir, *extra_dirs):
+                    config = rung_config(rung, pole_model, d)
+                    rec, stem = policy_record(s, f, config), policy_stem(s, f, config)
+                    if rec is not None:
+                        break
                 if rec is None:
                     continue
                 ev = rec["evaluation"]
                 out.append({"sensor": s, "l0": f, "plant": pole_model, "rung": rung, "env_steps": rec["env_steps"],
                             "budget": rec["budget"]["env_steps"], "stopped_early": rec.get("stopped_early") is not None,
                             "mean_reward": ev["mean_reward"], "success_rate": ev["success_rate"],
-                            "validation_episodes": ev["episodes"]})
+                            "validation_episodes": ev["episodes"],
+                            "policy": os.path.relpath(stem + ".zip", REPO_ROOT)})
     return out
 
 
@@ -220,7 +235,7 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
     for path in sweeps:
         with open(path) as fh:
             results += json.load(fh)
-    ladder = ladder_entries() + ladder_entries(("true",), FIXATIONS, "uniform_rod")
+    ladder = ladder_entries(extra_dirs=(LADDER_POLICY_DIR,)) + ladder_entries(("true",), FIXATIONS, "uniform_rod")
     protocol = protocol_entries(results)
     gains = rung_gains(ladder)
     os.makedirs(out, exist_ok=True)
@@ -240,7 +255,9 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  + protocol_table(protocol) + "\n\n## The ladder\n\nOne departure added per column, "
                  "left to right, to the shipped recipe; mean reward (success rate) of the deterministic "
                  "validation (20 episodes, the training script's) at the env steps the run used. '-': "
-                 "not trained yet. Figure: `ladder.png`.\n\n" + ladder_table(ladder) + "\n\n"
+                 "not trained yet. On depth every rung is trained on the depth CNN's estimates; the last "
+                 "rung's depth policies are in `reports/sac/ladder_trained_on_depth/` (the shipped depth "
+                 "policies are the true-z ones transferred). Figure: `ladder.png`.\n\n" + ladder_table(ladder) + "\n\n"
                  "## What each departure buys\n\nPer cell with all four rungs trained: the paper rung's "
                  "reward, then each rung's reward minus the one before (they add up to the shipped "
                  "recipe's). One seed (0) a rung, so a difference is one draw, not a mean over seeds.\n\n"
