@@ -1,4 +1,4 @@
-"""Test helper process: a burst of 1,000 garbage messages in 1 s on every topic a node of the
+"""Test helper process: a burst of 1,000 garbage messages in BURST_S on every topic a node of the
 H-infinity true-z graph subscribes to, then wait for SIGTERM and print what was sent (JSON).
 
 - /cartpole/force (the sim): random stamps (zero, past, random, far future), half of them NaN,
@@ -19,6 +19,11 @@ import numpy as np
 
 
 SHARE = {"force": 250, "ack": 150, "fixation": 250, "episode": 100, "joint_states": 250}
+# Spread over 3 s, at most about 85 messages a second reach any one subscription: a reader held
+# off its CPU for over a second (4 processes on 2 cores) can still keep every one within its
+# 100-deep history (protocol.HANDSHAKE_QOS). In 1 s, 26 of 250 fixations were once evicted
+# unread under such load, counted by no node: DDS behaving as configured, the test miscounting.
+BURST_S = 3.0
 
 
 def main() -> int:
@@ -80,7 +85,7 @@ def main() -> int:
         msg.header.frame_id = frame_id
         pubs[kind].publish(msg)
         sent[kind] += 1
-        time.sleep(max(0.0, t0 + (i + 1) / len(order) - time.monotonic()))  # 1,000 in 1 s
+        time.sleep(max(0.0, t0 + BURST_S * (i + 1) / len(order) - time.monotonic()))
     print(json.dumps({"sent": sent, "burst_s": time.monotonic() - t0, "burst_end": time.monotonic()}), flush=True)
     try:
         while True:

@@ -18,7 +18,7 @@ import pytest
 from cartpole_sim.runtime.graph import GraphSpec, graph_env, run_graph
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-EPISODES = 30  # long enough (about 5 s of lockstep at 3,000 steps/s) for a helper's 1 s burst to land inside the run
+EPISODES = 30  # long enough (15,000 steps, about 12 s at the bench's 1,300 steps/s) for a helper's 3 s burst to land inside the run
 RUN_ID = "run_faults"
 
 
