@@ -56,6 +56,16 @@ def test_a_transferred_rung_is_read_from_the_extra_directory_trained_on_the_cell
     assert e["policy"].endswith(os.path.join("ladder", "sac_depth_l0_1.00.zip"))
 
 
+def test_training_curve_averages_each_10k_steps_and_the_table_shows_it(tmp_path):
+    stem = policy_stem("true", 1.0, sp.rung_config("paper", policy_dir=str(tmp_path)))
+    _write(stem, 25000, 480.0)
+    with open(stem + "_episodes.csv", "w") as fh:
+        fh.write("episode,env_steps,reward,wall_s\n1,4000,10,1\n2,9000,30,2\n3,19000,100,3\n4,25000,300,4\n")
+    assert sp.training_curve(stem) == [20.0, 100.0, 300.0]
+    (e,) = sp.ladder_entries(("true",), (1.0,), policy_dir=str(tmp_path))
+    assert "| true | 1.0 | point mass | paper | 20 | 100 | 300 |" in sp.curves_table([e])
+
+
 def test_rung_gains_add_up_to_the_shipped_reward_and_skip_incomplete_cells(tmp_path):
     d = str(tmp_path)
     for rung, reward in zip([r for r, _ in sp.RUNGS], (60.0, 200.0, 450.0, 500.0)):

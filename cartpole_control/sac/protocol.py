@@ -84,6 +84,21 @@ def training_trend(stem: str, window: int = TREND_STEPS) -> dict | None:
 LADDER_POLICY_DIR = os.path.join(REPO_ROOT, "reports", "sac", "ladder_trained_on_depth")
 
 
+def training_curve(stem: str, window: int = TREND_STEPS) -> list[float] | None:
+    """From the episode log beside a policy: the mean training reward of the episodes ending in
+    each successive `window` env steps (0-10k, 10k-20k, ...); None without a log. Rungs that ran
+    different budgets compare at equal env steps on it."""
+    path = stem + "_episodes.csv"
+    if not os.path.exists(path):
+        return None
+    steps, rewards = episode_log.read_log(path)
+    out = []
+    for start in range(0, int(steps[-1]) if len(steps) else 0, window):
+        sel = rewards[(steps > start) & (steps <= start + window)]
+        out.append(round(float(sel.mean()), 1) if len(sel) else None)
+    return out
+
+
 def ladder_entries(sensors: Sequence[str] = ("true", "depth"), fixations: Sequence[float] = FIXATIONS,
                    pole_model: str = "point_mass", policy_dir: str = POLICY_DIR,
                    extra_dirs: Sequence[str] = ()) -> list[dict]:
@@ -108,6 +123,7 @@ def ladder_entries(sensors: Sequence[str] = ("true", "depth"), fixations: Sequen
                             "budget": rec["budget"]["env_steps"], "stopped_early": rec.get("stopped_early") is not None,
                             "mean_reward": ev["mean_reward"], "success_rate": ev["success_rate"],
                             "validation_episodes": ev["episodes"],
+                            "training_reward_per_10k": training_curve(stem),
                             "policy": os.path.relpath(stem + ".zip", REPO_ROOT)})
     return out
 
@@ -150,6 +166,19 @@ def ladder_table(entries: Sequence[dict]) -> str:
             row.append("-" if e is None else
                        f"{e['mean_reward']:.1f} ({e['success_rate']:.2f}) at {e['env_steps']:,}")
         lines.append(f"| {s} | {f:.1f} | {PLANT_LABEL[pm]} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def curves_table(entries: Sequence[dict]) -> str:
+    """Markdown: a row per (cell, rung), the mean training reward per 10,000 env steps."""
+    width = max((len(e.get("training_reward_per_10k") or []) for e in entries), default=0)
+    lines = ["| sensor | l0 | plant | rung | " + " | ".join(f"{10 * (k + 1)}k" for k in range(width)) + " |",
+             "|---|---|---|---|" + "---|" * width]
+    for e in entries:
+        curve = e.get("training_reward_per_10k") or []
+        cells = [("-" if v is None else f"{v:.0f}") for v in curve] + [""] * (width - len(curve))
+        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {PLANT_LABEL[e['plant']]} | {e['rung']} | "
+                     + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -253,7 +282,7 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "(`scripts/train_sac.py --critic z --actor-input raw --forces 0`); each policy ran 100 "
                  "episodes through the ROS graph (`scripts/sweep.py --sac-recipe paper`).\n\n"
                  + protocol_table(protocol) + "\n\n## The ladder\n\nOne departure added per column, "
-                 "left to right, to the shipped recipe; mean reward (success rate) of the deterministic "
+                 "left to right, from the paper's recipe to the shipped one; mean reward (success rate) of the deterministic "
                  "validation (20 episodes, the training script's) at the env steps the run used. '-': "
                  "not trained yet. On depth every rung is trained on the depth CNN's estimates; the last "
                  "rung's depth policies are in `reports/sac/ladder_trained_on_depth/` (the shipped depth "
@@ -261,5 +290,9 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "## What each departure buys\n\nPer cell with all four rungs trained: the paper rung's "
                  "reward, then each rung's reward minus the one before (they add up to the shipped "
                  "recipe's). One seed (0) a rung, so a difference is one draw, not a mean over seeds.\n\n"
-                 + (gains_table(gains) if gains else "No cell has all four rungs yet.") + "\n")
+                 + (gains_table(gains) if gains else "No cell has all four rungs yet.") + "\n\n"
+                 "## Training reward at equal env steps\n\nThe rungs ran different budgets (the shipped "
+                 "recipe stops early at 490); the mean training reward (stochastic policy) of the "
+                 "episodes ending in each 10,000 env steps compares them step for step.\n\n"
+                 + curves_table(ladder) + "\n")
     return path
