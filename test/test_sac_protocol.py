@@ -96,3 +96,16 @@ def test_training_trend_reads_the_first_and_last_10k_steps_of_the_episode_log(tm
     episode_log.write_log(stem + "_episodes.csv", rows)
     t = sp.training_trend(stem)
     assert t == {"episodes": len(rows), "first": 25.0, "last": 100.0}
+
+
+def test_seed_entries_list_each_seed_of_a_cell_run_more_than_once(tmp_path):
+    shipped, seeds = str(tmp_path / "policies"), str(tmp_path / "seed{seed}")
+    paper = sp.TrainingConfig(**sp.PAPER_RUNG, pole_model="uniform_rod", out_dir=shipped)
+    _write(policy_stem("true", 1.0, paper), 100000, 471.1)
+    _write(policy_stem("true", 0.7, paper), 60000, 36.1)  # one seed only: not listed
+    paper1 = sp.TrainingConfig(**sp.PAPER_RUNG, pole_model="uniform_rod", out_dir=seeds.format(seed=1))
+    _write(policy_stem("true", 1.0, paper1), 60000, 500.0)
+    (e,) = sp.seed_entries((1,), policy_dir=shipped, seed_dir=seeds)
+    assert (e["sensor"], e["l0"], e["plant"]) == ("true", 1.0, "uniform_rod")
+    assert [(r["seed"], r["mean_reward"]) for r in e["runs"]] == [(0, 471.1), (1, 500.0)]
+    assert "| true | 1.0 | uniform rod | 0: 471.1 (0.94) at 100,000; 1: 500.0 (1.00) at 60,000 |" in sp.seeds_table([e])

@@ -256,6 +256,40 @@ def protocol_table(entries: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+# Further seeds of the paper's protocol, each run with --seed K --out-dir <this directory K> so
+# that the shipped seed-0 policies stay where the sweep reads them.
+SEED_POLICY_DIR = os.path.join(REPO_ROOT, "reports", "sac", "paper_protocol_seed{seed}")
+
+
+def seed_entries(seeds: Sequence[int] = (1, 2, 3), policy_dir: str = POLICY_DIR,
+                 seed_dir: str = SEED_POLICY_DIR) -> list[dict]:
+    """Per paper-protocol cell with a run of another seed: each seed's validation (20 episodes)
+    and env steps, seed 0 read from policy_dir, seed K from seed_dir.format(seed=K)."""
+    out = []
+    for pm in ("uniform_rod", "point_mass"):
+        for s in SENSORS:
+            for f in FIXATIONS:
+                runs = []
+                for seed, d in [(0, policy_dir)] + [(k, seed_dir.format(seed=k)) for k in seeds]:
+                    rec = policy_record(s, f, TrainingConfig(**PAPER_RUNG, pole_model=pm, out_dir=d))
+                    if rec is not None:
+                        runs.append({"seed": rec.get("seed", seed), "env_steps": rec["env_steps"],
+                                     "mean_reward": rec["evaluation"]["mean_reward"],
+                                     "success_rate": rec["evaluation"]["success_rate"]})
+                if len(runs) > 1:
+                    out.append({"sensor": s, "l0": f, "plant": pm, "runs": runs})
+    return out
+
+
+def seeds_table(entries: Sequence[dict]) -> str:
+    lines = ["| sensor | l0 | plant | seed: validation mean reward (success) at env steps |", "|---|---|---|---|"]
+    for e in entries:
+        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {PLANT_LABEL[e['plant']]} | "
+                     + "; ".join(f"{r['seed']}: {r['mean_reward']:.1f} ({r['success_rate']:.2f}) at {r['env_steps']:,}"
+                                 for r in e["runs"]) + " |")
+    return "\n".join(lines)
+
+
 def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: Sequence[str] = (),
                  command: str = "python scripts/sac_protocol_report.py") -> str:
     """reports/sac/paper_protocol.{json,md} from the policies' metadata and the given sweep
@@ -267,12 +301,13 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
     ladder = ladder_entries(extra_dirs=(LADDER_POLICY_DIR,)) + ladder_entries(("true",), FIXATIONS, "uniform_rod")
     protocol = protocol_entries(results)
     gains = rung_gains(ladder)
+    seeds = seed_entries()
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "paper_protocol.json")
     with open(path, "w") as fh:
         json.dump({"command": command, "sweeps": [os.path.relpath(p, REPO_ROOT) for p in sweeps],
                    "rungs": {r: c for r, c in RUNGS}, "paper_protocol": protocol, "ladder": ladder,
-                   "gains": gains}, fh, indent=1)
+                   "gains": gains, "seeds": seeds}, fh, indent=1)
     ladder_figure(ladder, os.path.join(out, "ladder.png"))
     with open(os.path.join(out, "paper_protocol.md"), "w") as fh:
         fh.write("# SAC by the paper's protocol, and the ladder of departures\n\n"
@@ -294,5 +329,8 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "## Training reward at equal env steps\n\nThe rungs ran different budgets (the shipped "
                  "recipe stops early at 490); the mean training reward (stochastic policy) of the "
                  "episodes ending in each 10,000 env steps compares them step for step.\n\n"
-                 + curves_table(ladder) + "\n")
+                 + curves_table(ladder) + "\n\n"
+                 "## Seeds\n\nThe paper's protocol with other training seeds (`--seed K --out-dir "
+                 "reports/sac/paper_protocol_seedK`), the same budget; validation as in the ladder.\n\n"
+                 + (seeds_table(seeds) if seeds else "No cell has a second seed yet.") + "\n")
     return path
