@@ -331,6 +331,6 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "episodes ending in each 10,000 env steps compares them step for step.\n\n"
                  + curves_table(ladder) + "\n\n"
                  "## Seeds\n\nThe paper's protocol with other training seeds (`--seed K --out-dir "
-                 "reports/sac/paper_protocol_seedK`), the same budget; validation as in the ladder.\n\n"
+                 "reports/sac/paper_protocol_seedK`); validation as in the ladder, at the env steps each run used.\n\n"
                  + (seeds_table(seeds) if seeds else "No cell has a second seed yet.") + "\n")
     return path
