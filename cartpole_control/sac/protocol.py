@@ -282,11 +282,12 @@ def seed_entries(seeds: Sequence[int] = (1, 2, 3), policy_dir: str = POLICY_DIR,
 
 
 def seeds_table(entries: Sequence[dict]) -> str:
-    lines = ["| sensor | l0 | plant | seed: validation mean reward (success) at env steps |", "|---|---|---|---|"]
+    lines = ["| sensor | l0 | plant | seed: validation mean reward (success) at env steps |",
+             "|---|---|---|---|"]
     for e in entries:
         lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {PLANT_LABEL[e['plant']]} | "
-                     + "; ".join(f"{r['seed']}: {r['mean_reward']:.1f} ({r['success_rate']:.2f}) at {r['env_steps']:,}"
-                                 for r in e["runs"]) + " |")
+                     + "; ".join(f"{r['seed']}: {r['mean_reward']:.1f} ({r['success_rate']:.2f}) "
+                                 f"at {r['env_steps']:,}" for r in e["runs"]) + " |")
     return "\n".join(lines)
 
 
@@ -298,7 +299,8 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
     for path in sweeps:
         with open(path) as fh:
             results += json.load(fh)
-    ladder = ladder_entries(extra_dirs=(LADDER_POLICY_DIR,)) + ladder_entries(("true",), FIXATIONS, "uniform_rod")
+    ladder = (ladder_entries(extra_dirs=(LADDER_POLICY_DIR,))
+              + ladder_entries(("true",), FIXATIONS, "uniform_rod"))
     protocol = protocol_entries(results)
     gains = rung_gains(ladder)
     seeds = seed_entries()
@@ -317,7 +319,8 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "(`scripts/train_sac.py --critic z --actor-input raw --forces 0`); each policy ran 100 "
                  "episodes through the ROS graph (`scripts/sweep.py --sac-recipe paper`).\n\n"
                  + protocol_table(protocol) + "\n\n## The ladder\n\nOne departure added per column, "
-                 "left to right, from the paper's recipe to the shipped one; mean reward (success rate) of the deterministic "
+                 "left to right, from the paper's recipe to the shipped one; mean reward (success "
+                 "rate) of the deterministic "
                  "validation (20 episodes, the training script's) at the env steps the run used. '-': "
                  "not trained yet. On depth every rung is trained on the depth CNN's estimates; the last "
                  "rung's depth policies are in `reports/sac/ladder_trained_on_depth/` (the shipped depth "
