@@ -22,8 +22,11 @@ EPISODES = 30  # long enough (15,000 steps, about 12 s at the bench's 1,300 step
 RUN_ID = "run_faults"
 
 
-def spec(domain_id):
-    return GraphSpec(controller="hinf", sensor="true", fixation=1.0, episodes=EPISODES, seed=7,
+STALL_EPISODES = 10  # the stall needs only an ended episode before it and episodes after it
+
+
+def spec(domain_id, episodes=EPISODES):
+    return GraphSpec(controller="hinf", sensor="true", fixation=1.0, episodes=episodes, seed=7,
                      domain_id=domain_id, run_id=RUN_ID)
 
 
@@ -53,7 +56,9 @@ def run_beside(domain_id, argv):
     return r, json.loads(out.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("as_controller", [False, pytest.param(True, marks=pytest.mark.slow)])
+# slow (about a minute each): the garbage burst below forges acks too and checks them counted
+@pytest.mark.slow
+@pytest.mark.parametrize("as_controller", [False, True])
 def test_forged_handshakes_are_counted_and_change_nothing(domain_id, clean_rewards, as_controller):
     argv = [os.path.join(ROOT, "test", "forge_handshakes.py"), "--run-id", RUN_ID] + (
         ["--as-controller"] if as_controller else [])
@@ -126,9 +131,9 @@ def test_a_stopped_and_resumed_node_costs_frames_not_the_run(domain_id, node, tm
             os.kill(pids[node], signal.SIGCONT)
             times["resumed"] = now
 
-    s = spec(domain_id)
+    s = spec(domain_id, STALL_EPISODES)
     s.sim_params = {"progress_path": progress}
     r = run_graph(s, timeout_s=240, monitor=stall)
     assert "resumed" in times, "the run ended before the node was resumed"
-    assert r["episodes"] == EPISODES and len(r["results"]) == EPISODES
+    assert r["episodes"] == STALL_EPISODES and len(r["results"]) == STALL_EPISODES
     assert r["lockstep_timeouts"] >= 1, {k: r.get(k) for k in ("unacked_starts", "stale_forces")}

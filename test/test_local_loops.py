@@ -185,7 +185,8 @@ def test_markov_parameters_are_the_impulse_response_and_the_fir_view_sees_what_a
         K = control.ss([], [], [], [[k]], 0.02)
         view = fir_view(P, K, taps)
         T = control.feedback(P * K, 1, sign=1)
-        exact = fir_hinf(markov_parameters(T.A, T.B, T.C, T.D, 20000))
+        # ||T||inf on fir_hinf's frequency grid, from the transfer function itself
+        exact = np.abs(T(np.exp(1j * np.geomspace(1e-5, np.pi, 4000)))).max()
         assert (view == pytest.approx(exact, rel=1e-3)) == full, (pole, view, exact)
 
 

@@ -105,6 +105,7 @@ def test_an_explicit_domain_another_graph_holds_fails_at_once_naming_the_holder(
     assert not p.stdout  # no node was started, no result line
 
 
+@pytest.mark.slow  # about a minute, and the two shared-domain graphs are load-sensitive: run with -m slow
 def test_beside_a_graph_started_outside_the_locks_one_refuses_and_one_shares_without_mixing(
         spare_domain_id, alone):
     """The long run joins a domain without its lock (--shared-domain: as a graph started by

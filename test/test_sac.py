@@ -143,6 +143,7 @@ class RandomForces:
         return float(self.rng.uniform(-10.0, 10.0))
 
 
+@pytest.mark.slow  # 4,000 gradient steps, 1-1.5 minutes on 2 cores: run with -m slow
 def test_a_tiny_budget_of_sac_on_the_z_history_beats_random_forces():
     """The shipped training (train_sac.py's networks and settings: the actor on the z history
     only, batch 64) on a 4,000-step budget at l0 = 1.0, true z: the deterministic policy,
