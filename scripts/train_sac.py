@@ -100,6 +100,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--pole-model", choices=POLE_MODELS, default="point_mass",
                     help="the simulated pole: point_mass (the paper's theory, default) or uniform_rod "
                          "(what the paper's code simulated); a rod policy's name ends in _rod")
+    ap.add_argument("--force-duty", type=float, default=1.0, metavar="D",
+                    help="share of each 20 ms period the commanded force acts for, from its start: 1 holds it "
+                         "(default, the project's plant); 0.2 is the paper's code's actuator, a fifth of the "
+                         "impulse (docs/rod.md); in-process only (the graph's sim holds the force); the "
+                         "policy's name ends in _dutyD")
     ap.add_argument("--out-dir", default=POLICY_DIR,
                     help="where the policy, its metadata, log and curve go (default: the shipped ones); "
                          "an ablation's names end in _critic-z, _raw, _uK (K other than the sensor's "

@@ -61,3 +61,26 @@ def test_bad_params_are_refused():
         CartpoleParams(pole_model="rope")
     with pytest.raises(ValueError, match="cart_mass_kg"):
         CartpoleParams(cart_mass_kg=0)
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError, match="force_duty"):
+            CartpoleParams(force_duty=bad)
+
+
+@pytest.mark.parametrize("pole_model", ["point_mass", "uniform_rod"])
+def test_the_paper_codes_actuator_gives_a_fifth_of_the_impulse_as_the_zoh_says(pole_model):
+    """force_duty = 0.2 (the force on the first 4 of 20 sub-steps, as the paper's code's
+    TORQUE_CONTROL acted on 1 of its 5): from rest, one 10 N period leaves the cart a fifth of
+    the held force's velocity, and each plant's velocities are what zoh_discretization says."""
+    from cartpole_sim.plant.physics import CartpoleWorld
+
+    velocity = {}
+    for duty in (1.0, 0.2):
+        params = CartpoleParams(pole_model=pole_model, force_duty=duty)
+        world = CartpoleWorld(params)
+        world.reset([0.0, 0.0, 0.0, 0.0])
+        x = world.step(10.0)
+        world.close()
+        _, Bd = zoh_discretization(params)
+        assert x[[1, 3]] == pytest.approx(10.0 * Bd[[1, 3], 0], rel=1e-3)
+        velocity[duty] = x[1]
+    assert velocity[0.2] / velocity[1.0] == pytest.approx(0.2, rel=1e-3)

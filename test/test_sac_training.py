@@ -20,6 +20,7 @@ from cartpole_control.sac.z_features import ORDER
 from cartpole_control.sac.z_history_env import ZHistoryEnv
 from cartpole_control.synthesis.zero import ZeroController
 from cartpole_sim.cells import sac_file
+from cartpole_sim.plant.model import CartpoleParams
 
 TINY = dict(steps=200, learning_starts=100, scale_steps=20, checkpoint_every=100, batch_size=16)
 
@@ -42,6 +43,10 @@ def test_names_are_the_cells_names_with_the_ablation_before_the_plant(tmp_path):
     assert ablation.variant() == "_critic-z_raw_u0_rod"
     assert policy_stem("true", 0.9, ablation) == str(tmp_path / "p" / "sac_true_l0_0.90_critic-z_raw_u0_rod")
     assert run_dir("true", 0.9, ablation) == str(tmp_path / "d" / "true_l0_0.90_seed3_critic-z_raw_u0_rod")
+    paper_actuator = TrainingConfig(critic="z", actor_input="raw", forces=0, pole_model="uniform_rod", force_duty=0.2)
+    assert paper_actuator.variant() == "_critic-z_raw_u0_duty0.2_rod"
+    assert "--force-duty 0.2" in paper_actuator.flags() and "--force-duty" not in ablation.flags()
+    assert paper_actuator.plant().force_duty == 0.2 and ablation.plant() == CartpoleParams(pole_model="uniform_rod")
     assert run_dir("rgb", 1.0, TrainingConfig()).endswith(os.path.join("data", "sac", "rgb_l0_1.00_seed0"))
     windowed = TrainingConfig(feature_window=32)  # its own run, the same policy name
     assert run_dir("rgb", 1.0, windowed).endswith(os.path.join("data", "sac", "rgb_l0_1.00_seed0_w32"))

@@ -89,6 +89,7 @@ class TrainingConfig:
     feature_window: int = 0  # W: the actor's basis smooths over the newest W estimates (0: stride-1)
     delay: int = 0  # [periods] the pipeline answers this late (z_history_env, evaluation/delay.py)
     pole_model: str = DEFAULT_POLE_MODEL
+    force_duty: float = 1.0  # share of each period the force acts (CartpoleParams; 0.2: the paper's code)
     out_dir: str = POLICY_DIR  # where the policy, its metadata, log and curve go
     data_dir: str = DATA_DIR  # where each run's checkpoints and episode log go
 
@@ -104,6 +105,8 @@ class TrainingConfig:
         if self.actor_input not in ("differences", "raw"):
             raise ValueError(f"actor_input must be 'differences' or 'raw', got {self.actor_input!r}")
         check_pole_model(self.pole_model)
+        if not 0.0 < self.force_duty <= 1.0:
+            raise ValueError(f"--force-duty must be in (0, 1], got {self.force_duty!r}")
         if self.feature_window and not ORDER < self.feature_window <= HISTORY // 2:
             raise ValueError(f"--feature-window must be 0 or in [{ORDER + 1}, {HISTORY // 2}] (the basis is "
                              f"numerically singular beyond), got {self.feature_window}")
@@ -126,12 +129,17 @@ class TrainingConfig:
         reference = DEFAULT_FORCES if sensor is None else SHIPPED_FORCES[sensor]
         parts += [f"_u{self.forces}"] if self.forces != reference else []
         parts += [f"_d{self.delay}"] if self.delay else []
+        parts += [f"_duty{self.force_duty:g}"] if self.force_duty != 1.0 else []
         return "".join(parts) + PLANT_SUFFIX[self.pole_model]
+
+    def plant(self) -> CartpoleParams:
+        """The simulated plant the runs train and validate on."""
+        return CartpoleParams(pole_model=self.pole_model, force_duty=self.force_duty)
 
     def flags(self) -> str:
         """The scripts/train_sac.py flags that name this config's files (those not at default)."""
         default = TrainingConfig()
-        out = [f"--{f.replace('_', '-')} {getattr(self, f)}" for f in ("critic", "actor_input", "forces", "delay", "pole_model")
+        out = [f"--{f.replace('_', '-')} {getattr(self, f)}" for f in ("critic", "actor_input", "forces", "delay", "force_duty", "pole_model")
                if getattr(self, f) != getattr(default, f)]
         out += [f"--out-dir {self.out_dir}"] if os.path.abspath(self.out_dir) != os.path.abspath(POLICY_DIR) else []
         return " ".join(out)
@@ -166,8 +174,9 @@ class Validation:
     ``estimator``: share the training env's perception instead of loading it again."""
 
     def __init__(self, sensor: str, fixation_m: float, pole_model: str = DEFAULT_POLE_MODEL, seed: int = 0,
-                 estimator=None, episodes: int = EVAL_EPISODES, delay: int = 0) -> None:
-        self.env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=pole_model), estimator=estimator)
+                 estimator=None, episodes: int = EVAL_EPISODES, delay: int = 0, force_duty: float = 1.0) -> None:
+        self.env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=pole_model, force_duty=force_duty),
+                               estimator=estimator)
         self.env.sim.seed(seed + EVAL_SEED_OFFSET)
         self.episodes = episodes
         self.delay = delay  # the policy answers this many periods late, as deployed (DelayedController)
@@ -343,7 +352,8 @@ def policy_metadata(sensor: str, fixation_m: float, config: TrainingConfig, comm
              + (f", beside the last {forces} forces / limit" if forces else "") + " -> 256-256 ReLU")
     critics = ("sim state (h, h', theta, theta') -> 256-256 ReLU (training only)" if config.critic == "state"
                else "the actor's input layer on the z history -> 256-256 ReLU")
-    return {"sensor": sensor, "fixation": fixation_m, "pole_model": config.pole_model, "seed": config.seed,
+    return {"sensor": sensor, "fixation": fixation_m, "pole_model": config.pole_model,
+            "force_duty": config.force_duty, "seed": config.seed,
             "command": command, "observation": observation_name(forces), "delay": config.delay,
             "budget": {"env_steps": config.steps, "max_episodes": config.max_episodes},
             "early_stopping": {"eval_trigger": config.eval_trigger, "stop_at": int(STOP_AT),
@@ -365,13 +375,13 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
     summary {fixation, sensor, env_steps, episodes, wall_s, mean_reward, success_rate}."""
     cell_dir = run_dir(sensor, fixation_m, config)
     os.makedirs(cell_dir, exist_ok=True)
-    z_env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=config.pole_model), forces=config.forces,
+    z_env = ZHistoryEnv(sensor, fixation_m, params=config.plant(), forces=config.forces,
                         delay=config.delay)
     env, validation = WithState(z_env), None
     try:
         model = load_or_create_model(sensor, z_env, env, cell_dir, config)
         validation = Validation(sensor, fixation_m, config.pole_model, config.seed, estimator=z_env.estimator,
-                                delay=config.delay)
+                                delay=config.delay, force_duty=config.force_duty)
         cb = Progress(cell_dir, config.steps, config.max_episodes, config.checkpoint_every, validation,
                       model.num_timesteps, config.eval_trigger)
         remaining = config.steps - model.num_timesteps
@@ -408,7 +418,7 @@ def transfer_cell(sensor: str, fixation_m: float, source: str, config: TrainingC
                             f"{train_command(source, fixation_m, config)}")
     with open(src + ".json") as f:
         src_meta = json.load(f)
-    with Validation(sensor, fixation_m, config.pole_model, config.seed) as validation:
+    with Validation(sensor, fixation_m, config.pole_model, config.seed, force_duty=config.force_duty) as validation:
         ev = validation(SacController.load(src + ".zip", observation=observation_name(config.forces)))
     out = policy_stem(sensor, fixation_m, config)
     for ext in (".zip", ".png", "_episodes.csv"):

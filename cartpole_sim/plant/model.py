@@ -39,6 +39,11 @@ class CartpoleParams:
     pole_model: str = "point_mass"
     force_limit_n: float = 10.0
     control_period_s: float = CONTROL_PERIOD_S
+    # Share of each control period the commanded force acts for, from the period's start. 1.0
+    # holds it over the period (the project's plant). 0.2 is the paper's code's actuator
+    # (jingxixu/rl-vs-control, cartpole_env.py: TORQUE_CONTROL set once, then 5 stepSimulation
+    # calls of 1/240 s, of which it acts for the first; docs/rod.md): a fifth of the impulse.
+    force_duty: float = 1.0
 
     def __post_init__(self) -> None:
         if self.pole_model not in POLE_MODELS:
@@ -47,6 +52,8 @@ class CartpoleParams:
                      "force_limit_n", "control_period_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not 0.0 < self.force_duty <= 1.0:
+            raise ValueError(f"force_duty must be in (0, 1], got {self.force_duty!r}")
 
     @property
     def pole_com_m(self) -> float:
@@ -97,7 +104,8 @@ def zoh_discretization(params: CartpoleParams = CartpoleParams(), period_s: floa
     """Exact zero-order-hold discretization (Ad, Bd) of the linearization.
 
     This is the map the simulator realises: it integrates finely inside each control period
-    while holding the force constant.
+    while holding the force constant (for the first params.force_duty of the period, zero
+    after: Bd = e^(A (1 - d) tau) int_0^(d tau) e^(A s) ds B).
     """
     from scipy.linalg import expm  # here: scipy.linalg costs every node 0.3 s of start-up
 
@@ -106,8 +114,9 @@ def zoh_discretization(params: CartpoleParams = CartpoleParams(), period_s: floa
     n = A.shape[0]
     block = np.zeros((n + 1, n + 1))
     block[:n, :n], block[:n, n:] = A, B
-    e = expm(block * tau)
-    return e[:n, :n], e[:n, n:]
+    on = params.force_duty * tau
+    e = expm(block * on)
+    return expm(A * tau), expm(A * (tau - on)) @ e[:n, n:]
 
 
 def euler_discretization(params: CartpoleParams = CartpoleParams(), period_s: float | None = None):

@@ -3,7 +3,8 @@
 Units and limits: state [h, h', theta, theta'] in (m, m/s, rad, rad/s); the force u on the cart
 [N] is clamped to +-params.force_limit_n and held constant over each control period of
 params.control_period_s seconds (0.02 s, 50 Hz), inside which PyBullet integrates
-``substeps`` equal sub-steps (default 20, 1 ms each). No joint damping, no link damping, no
+``substeps`` equal sub-steps (default 20, 1 ms each); with params.force_duty < 1 it acts on
+the first round(force_duty * substeps) of them only (0.2: the paper's code's actuator). No joint damping, no link damping, no
 joint friction, no default motors: the only forces are gravity and u.
 """
 from __future__ import annotations
@@ -30,6 +31,7 @@ class CartpoleWorld:
         if int(substeps) < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps!r}")
         self.substeps = int(substeps)
+        self.force_substeps = max(1, round(params.force_duty * self.substeps))
         self.client = p.connect(p.DIRECT)
         self._build()
 
@@ -74,10 +76,11 @@ class CartpoleWorld:
         return float(min(max(force_n, -limit), limit))
 
     def step(self, force_n: float) -> np.ndarray:
-        """Hold force_n (clamped to the actuator limit) for one control period; return the state."""
+        """Hold force_n (clamped to the actuator limit) for one control period (its first
+        force_duty share); return the state."""
         u = self.clamp_force(force_n)
-        for _ in range(self.substeps):
-            p.setJointMotorControl2(self.body, CART_JOINT, p.TORQUE_CONTROL, force=u,
+        for k in range(self.substeps):
+            p.setJointMotorControl2(self.body, CART_JOINT, p.TORQUE_CONTROL, force=u if k < self.force_substeps else 0.0,
                                     physicsClientId=self.client)
             p.stepSimulation(physicsClientId=self.client)
         return self.state()
