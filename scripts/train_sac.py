@@ -105,6 +105,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default, the project's plant); 0.2 is the paper's code's actuator, a fifth of the "
                          "impulse (docs/rod.md); in-process only (the graph's sim holds the force); the "
                          "policy's name ends in _dutyD")
+    ap.add_argument("--select-best", type=int, default=0, metavar="K",
+                    help="the paper's model selection: keep the K checkpoints with the best running reward "
+                         "(mean of the last 100 training episodes, every 10 episodes; the paper's code: K = 20), "
+                         "score them and the last policy on the same validation episodes, and ship the best "
+                         "beside the last as <policy>_bestK (default 0: off)")
     ap.add_argument("--out-dir", default=POLICY_DIR,
                     help="where the policy, its metadata, log and curve go (default: the shipped ones); "
                          "an ablation's names end in _critic-z, _raw, _uK (K other than the sensor's "

@@ -47,6 +47,7 @@ from cartpole_sim.cells import DEFAULT_POLE_MODEL, PLANT_SUFFIX, cell_name, chec
 from cartpole_sim.plant.model import CartpoleParams
 
 from cartpole_control.sac import episode_log
+from cartpole_control.sac.best_checkpoints import BestCheckpoints
 from cartpole_control.evaluation.delay import DelayedController
 from cartpole_control.evaluation.rollout import evaluate
 from cartpole_control.sac.policy import load_sac, DEFAULT_FORCES, POLICY_DIR, SHIPPED_FORCES, SacController, observation_name
@@ -90,6 +91,7 @@ class TrainingConfig:
     delay: int = 0  # [periods] the pipeline answers this late (z_history_env, evaluation/delay.py)
     pole_model: str = DEFAULT_POLE_MODEL
     force_duty: float = 1.0  # share of each period the force acts (CartpoleParams; 0.2: the paper's code)
+    select_best: int = 0  # K > 0: keep the top K checkpoints by running reward, ship the best (best_checkpoints.py)
     out_dir: str = POLICY_DIR  # where the policy, its metadata, log and curve go
     data_dir: str = DATA_DIR  # where each run's checkpoints and episode log go
 
@@ -105,6 +107,8 @@ class TrainingConfig:
         if self.actor_input not in ("differences", "raw"):
             raise ValueError(f"actor_input must be 'differences' or 'raw', got {self.actor_input!r}")
         check_pole_model(self.pole_model)
+        if self.select_best < 0:
+            raise ValueError("--select-best must be >= 0")
         if not 0.0 < self.force_duty <= 1.0:
             raise ValueError(f"--force-duty must be in (0, 1], got {self.force_duty!r}")
         if self.feature_window and not ORDER < self.feature_window <= HISTORY // 2:
@@ -177,7 +181,8 @@ class Validation:
                  estimator=None, episodes: int = EVAL_EPISODES, delay: int = 0, force_duty: float = 1.0) -> None:
         self.env = ZHistoryEnv(sensor, fixation_m, params=CartpoleParams(pole_model=pole_model, force_duty=force_duty),
                                estimator=estimator)
-        self.env.sim.seed(seed + EVAL_SEED_OFFSET)
+        self.seed = seed + EVAL_SEED_OFFSET
+        self.env.sim.seed(self.seed)
         self.episodes = episodes
         self.delay = delay  # the policy answers this many periods late, as deployed (DelayedController)
 
@@ -190,6 +195,10 @@ class Validation:
             ctrl = DelayedController(ctrl, self.delay)
         ev = evaluate(self.env.sim, ctrl, self.env.estimator, self.episodes)
         return {k: v for k, v in ev.items() if k != "rewards"}
+
+    def restart(self) -> None:
+        """Back to the stream's first episode: the next call plays the first call's episodes."""
+        self.env.sim.seed(self.seed)
 
     def close(self) -> None:
         self.env.close()
@@ -230,13 +239,16 @@ class Progress(BaseCallback):
     `max_episodes` episodes."""
 
     def __init__(self, cell_dir: str, total: int, max_episodes: int, checkpoint_every: int,
-                 evaluate_fn: Callable[[SAC], dict], resumed_at: int = 0, eval_trigger: float = 450.0) -> None:
+                 evaluate_fn: Callable[[SAC], dict], resumed_at: int = 0, eval_trigger: float = 450.0,
+                 keep_best: int = 0) -> None:
         super().__init__()
         self.eval_trigger = eval_trigger
         self.cell_dir, self.total, self.max_episodes = cell_dir, total, max_episodes
         self.checkpoint_every, self.evaluate_fn = checkpoint_every, evaluate_fn
         self.csv_path = os.path.join(cell_dir, "episodes.csv")
         self.rewards: list[float] = episode_log.truncate_log(self.csv_path, resumed_at)
+        # the paper's selection: the top keep_best checkpoints by running reward (none if 0)
+        self.best = BestCheckpoints(os.path.join(cell_dir, "best"), keep_best, len(self.rewards)) if keep_best else None
         self.t0 = time.monotonic()
         self.wall_before = resumed_wall_s(cell_dir, resumed_at)
         self.bar: tqdm | None = None
@@ -264,6 +276,8 @@ class Progress(BaseCallback):
         self.rewards.append(reward)
         episode_log.append_episode(self.csv_path, len(self.rewards), self.model.num_timesteps, reward, self.wall())
         self.bar.set_postfix(episodes=len(self.rewards), recent=f"{np.mean(self.rewards[-RECENT:]):.0f}")
+        if self.best is not None:
+            self.best.offer(self.rewards, self.model.num_timesteps, self.model.save)
         if not should_validate(self.rewards, self.last_eval_at, self.eval_trigger):
             return False
         self.last_eval_at = len(self.rewards)
@@ -383,7 +397,7 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
         validation = Validation(sensor, fixation_m, config.pole_model, config.seed, estimator=z_env.estimator,
                                 delay=config.delay, force_duty=config.force_duty)
         cb = Progress(cell_dir, config.steps, config.max_episodes, config.checkpoint_every, validation,
-                      model.num_timesteps, config.eval_trigger)
+                      model.num_timesteps, config.eval_trigger, config.select_best)
         remaining = config.steps - model.num_timesteps
         if remaining > 0 and len(cb.rewards) < config.max_episodes:
             model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
@@ -399,12 +413,50 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
         with open(stem + ".json", "w") as f:
             json.dump(meta, f, indent=1)
         shutil.copy(cb.csv_path, stem + "_episodes.csv")
+        if cb.best is not None:
+            ship_selected(cb.best, stem, meta, validation, model)
     finally:
         env.close()
         if validation is not None:
             validation.close()
     return {"fixation": fixation_m, "sensor": sensor, "env_steps": meta["env_steps"], "episodes": meta["episodes"],
             "wall_s": meta["wall_s"], "mean_reward": final["mean_reward"], "success_rate": final["success_rate"]}
+
+
+def select(candidates: list[dict], final: dict, evaluate: Callable[[str | SAC], dict], final_model: SAC) -> dict:
+    """The paper's selection, then ours among it: each candidate (best_checkpoints entries,
+    best running reward first) and the final model scored by `evaluate` (the same episodes for
+    each); the chosen is the highest mean reward (the earlier in the list on a tie, the final
+    last). Returns {"candidates": [entry + evaluation], "final": evaluation, "chosen": the
+    chosen entry, or {"episode": "final", ...}}."""
+    scored = [{**c, "evaluation": evaluate(c["path"])} for c in candidates]
+    last = {"episode": "final", "env_steps": final["env_steps"], "evaluation": evaluate(final_model)}
+    chosen = max(scored + [last], key=lambda c: c["evaluation"]["mean_reward"])
+    return {"candidates": scored, "final": last, "chosen": chosen}
+
+
+def ship_selected(best: BestCheckpoints, stem: str, meta: dict, validation: "Validation", model: SAC) -> None:
+    """Ship the selected checkpoint as <stem>_best<K> (.zip and .json: the run's metadata with
+    the selection and the chosen policy's evaluation); the run's last policy stays at <stem>."""
+    def evaluate(policy):
+        validation.restart()
+        return validation(SacController.load(policy) if isinstance(policy, str) else policy)
+
+    sel = select(best.candidates(), {"env_steps": meta["env_steps"]}, evaluate, model)
+    out = f"{stem}_best{best.keep}"
+    chosen = sel["chosen"]
+    if chosen["episode"] == "final":
+        model.save(out + ".zip")
+    else:
+        shutil.copy(chosen["path"], out + ".zip")
+    rel = lambda c: {**c, "path": os.path.relpath(c["path"], ROOT)} if "path" in c else c  # noqa: E731
+    selection = {"rule": f"the top {best.keep} checkpoints by the running reward of the last 100 training "
+                         f"episodes, saved every 10 episodes (the paper's train_rl_sac.py and "
+                         f"evaluate_best_models.py), and the run's last policy, each on the same "
+                         f"{EVAL_EPISODES} validation episodes; the highest mean reward ships",
+                 "candidates": [rel(c) for c in sel["candidates"]], "final": sel["final"], "chosen": rel(chosen)}
+    with open(out + ".json", "w") as f:
+        json.dump({**meta, "evaluation": chosen["evaluation"], "selection": selection}, f, indent=1)
 
 
 def transfer_cell(sensor: str, fixation_m: float, source: str, config: TrainingConfig, command: str) -> dict:
