@@ -3,8 +3,9 @@
 
 Reads what the runs wrote: each rung's policy metadata (cartpole_control/policies/*.json, from
 scripts/train_sac.py; the rungs and their flags are in cartpole_control/sac/protocol.py) and
-the results.json of sweeps run with --sac-recipe paper (100 graph episodes per policy). Trains
-and runs nothing.
+the results.json of sweeps run with --sac-recipe paper (100 graph episodes per policy), and the
+runs on the paper's code's actuator and with its model selection (train_sac.py --force-duty 0.2,
+--select-best K). Trains nothing; runs only the zero-force floor (20 in-process episodes).
 
   # train a cell by the paper's protocol (resumable; long runs belong in the background)
   python scripts/train_sac.py --fixations 1.0 --sensors true --pole-model uniform_rod \\

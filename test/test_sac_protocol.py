@@ -109,3 +109,40 @@ def test_seed_entries_list_each_seed_of_a_cell_run_more_than_once(tmp_path):
     assert (e["sensor"], e["l0"], e["plant"]) == ("true", 1.0, "uniform_rod")
     assert [(r["seed"], r["mean_reward"]) for r in e["runs"]] == [(0, 471.1), (1, 500.0)]
     assert "| true | 1.0 | uniform rod | 0: 471.1 (0.94) at 100,000; 1: 500.0 (1.00) at 60,000 |" in sp.seeds_table([e])
+
+
+def test_paper_code_entries_pair_each_last_policy_with_its_selection(tmp_path):
+    """A held-actuator cell is listed only with a selection; a paper-actuator run always; the
+    selected figures come from the largest K's <stem>_bestK.json."""
+    held, act = str(tmp_path / "policies"), str(tmp_path / "actuator")
+    actuators = (("held", 1.0, held), ("paper's code", 0.2, act))
+    cfg = lambda duty, d: sp.TrainingConfig(**sp.PAPER_RUNG, pole_model="uniform_rod", force_duty=duty, out_dir=d)  # noqa: E731
+    _write(policy_stem("true", 0.9, cfg(1.0, held)), 60000, 250.0)  # no selection: not listed
+    stem = policy_stem("true", 0.7, cfg(1.0, held))
+    _write(stem, 300000, 36.0)
+    for k, reward in ((5, 40.0), (20, 61.5)):
+        with open(f"{stem}_best{k}.json", "w") as fh:
+            json.dump({"selection": {"candidates": [{}] * k, "final": {"evaluation": {"mean_reward": 35.0}},
+                                     "chosen": {"episode": 4210, "env_steps": 130000, "running_reward": 38.2,
+                                                "evaluation": {"mean_reward": reward, "success_rate": 0.0}}}}, fh)
+    _write(policy_stem("true", 1.0, cfg(0.2, act)), 60000, 500.0)
+    entries = sp.paper_code_entries(actuators)
+    assert [(e["l0"], e["actuator"]) for e in entries] == [(1.0, "paper's code"), (0.7, "held")]
+    sel = entries[1]["selected"]
+    assert (sel["k"], sel["mean_reward"], sel["last_same_episodes"]) == (20, 61.5, 35.0)
+    table = sp.paper_code_table(entries)
+    assert ("| true | 0.7 | held | 300,000 | - | - | 36.0 (0.07) | 61.5 (0.00), episode 4,210 (running reward 38.2) "
+            "of 20 kept | 88.79 |") in table
+    assert "| true | 1.0 | paper's code | 60,000 | - | - | 500.0 (1.00) | - | 500.00 |" in table
+
+
+def test_the_report_holds_the_paper_code_section_and_the_zero_force_floor(tmp_path):
+    """write_report on the committed runs (no sweeps): the JSON gains paper_code and the
+    zero-force floor, 0 N every step on the rod, which falls well inside the 500 steps."""
+    path = sp.write_report(out=str(tmp_path), sweeps=(), command="cmd")
+    saved = json.load(open(path))
+    zero = saved["zero_force_rod"]
+    assert zero["episodes"] == 20 and zero["success_rate"] == 0.0 and 20 < zero["mean_reward"] < 100
+    assert isinstance(saved["paper_code"], list)
+    text = (tmp_path / "paper_protocol.md").read_text()
+    assert "## The paper's code beside the protocol" in text and f"survives {zero['mean_reward']:.1f}" in text

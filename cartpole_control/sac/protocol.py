@@ -291,6 +291,92 @@ def seeds_table(entries: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+# The paper's code (jingxixu/rl-vs-control) beside the paper's protocol as trained here: its
+# actuator (a fifth of the commanded impulse, CartpoleParams.force_duty; docs/rod.md) and its
+# model selection (the top checkpoints by running reward, best_checkpoints.py). Runs on the
+# paper's actuator go to this directory, so the protocol's policies stay where the sweep reads them.
+PAPER_ACTUATOR_DIR = os.path.join(REPO_ROOT, "reports", "sac", "paper_actuator")
+PAPER_FORCE_DUTY = 0.2
+ACTUATORS = (("held", 1.0, POLICY_DIR), ("paper's code", PAPER_FORCE_DUTY, PAPER_ACTUATOR_DIR))
+
+
+def selected_record(stem: str) -> dict | None:
+    """The metadata of the run's selected policy (<stem>_bestK.json, the largest K), or None."""
+    import glob
+
+    paths = sorted(glob.glob(glob.escape(stem) + "_best*.json"),
+                   key=lambda p: int(p[len(stem) + len("_best"):-len(".json")]))
+    if not paths:
+        return None
+    with open(paths[-1]) as fh:
+        return json.load(fh)
+
+
+def paper_code_entries(actuators=ACTUATORS) -> list[dict]:
+    """Per rod cell and actuator with a run on the paper's actuator or the paper's selection:
+    the run's last policy and its selected one (validation, 20 episodes), env steps, episodes.
+    A last policy is scored by its run's validation; the selection's figures (each candidate and
+    the last policy on the same 20 episodes) come from <stem>_bestK.json."""
+    paper = paper_tab1()
+    out = []
+    for s in SENSORS:
+        for f in FIXATIONS:
+            for label, duty, directory in actuators:
+                config = TrainingConfig(**PAPER_RUNG, pole_model="uniform_rod", force_duty=duty, out_dir=directory)
+                stem = policy_stem(s, f, config)
+                rec, sel = policy_record(s, f, config), selected_record(stem)
+                if rec is None or (sel is None and duty == 1.0):
+                    continue
+                trend = training_trend(stem)
+                ref = paper.get((f, s, "sac"))
+                entry = {"sensor": s, "l0": f, "plant": "uniform_rod", "actuator": label, "force_duty": duty,
+                         "env_steps": rec["env_steps"], "training_episodes": None if trend is None else trend["episodes"],
+                         "training_reward_last_10k": None if trend is None else trend["last"],
+                         "last": {k: rec["evaluation"][k] for k in ("mean_reward", "success_rate")},
+                         "selected": None, "paper_mean_reward": None if ref is None else ref[0]}
+                if sel is not None:
+                    chosen = sel["selection"]["chosen"]
+                    entry["selected"] = {"k": len(sel["selection"]["candidates"]), "chosen_episode": chosen["episode"],
+                                         "chosen_env_steps": chosen["env_steps"],
+                                         "running_reward": chosen.get("running_reward"),
+                                         "mean_reward": chosen["evaluation"]["mean_reward"],
+                                         "success_rate": chosen["evaluation"]["success_rate"],
+                                         "last_same_episodes": sel["selection"]["final"]["evaluation"]["mean_reward"]}
+                out.append(entry)
+    return out
+
+
+def paper_code_table(entries: Sequence[dict]) -> str:
+    lines = ["| sensor | l0 | actuator | env steps | training episodes | training reward, last 10k steps "
+             "| last policy: mean reward (success) | paper's selection: mean reward (success), chosen "
+             "| paper's SAC |", "|---|---|---|---|---|---|---|---|---|"]
+    for e in entries:
+        sel = e["selected"]
+        chosen = "-" if sel is None else (
+            f"{sel['mean_reward']:.1f} ({sel['success_rate']:.2f}), "
+            + ("the last policy" if sel["chosen_episode"] == "final" else
+               f"episode {sel['chosen_episode']:,} (running reward {sel['running_reward']:.1f})")
+            + f" of {sel['k']} kept")
+        episodes = "-" if e["training_episodes"] is None else f"{e['training_episodes']:,}"
+        trend = "-" if e["training_reward_last_10k"] is None else f"{e['training_reward_last_10k']:.1f}"
+        paper = "-" if e["paper_mean_reward"] is None else f"{e['paper_mean_reward']:.2f}"
+        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {e['actuator']} | {e['env_steps']:,} | {episodes} | {trend} "
+                     f"| {e['last']['mean_reward']:.1f} ({e['last']['success_rate']:.2f}) | {chosen} | {paper} |")
+    return "\n".join(lines)
+
+
+def zero_force_baseline(pole_model: str = "uniform_rod") -> dict:
+    """0 N every step, scored by the training script's validation (20 episodes, seed 0's
+    stream) on true z: how long the pole takes to fall unaided, the floor a policy that
+    learned anything should clear (the same for every sensor and l0: nothing is observed)."""
+    from cartpole_control.sac.training import Validation
+    from cartpole_control.synthesis.zero import ZeroController
+
+    with Validation("true", 1.0, pole_model) as validation:
+        ev = validation(ZeroController())
+    return {k: ev[k] for k in ("mean_reward", "success_rate", "stderr", "episodes")}
+
+
 def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: Sequence[str] = (),
                  command: str = "python scripts/sac_protocol_report.py") -> str:
     """reports/sac/paper_protocol.{json,md} from the policies' metadata and the given sweep
@@ -304,12 +390,14 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
     protocol = protocol_entries(results)
     gains = rung_gains(ladder)
     seeds = seed_entries()
+    paper_code = paper_code_entries()
+    zero = zero_force_baseline()
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "paper_protocol.json")
     with open(path, "w") as fh:
         json.dump({"command": command, "sweeps": [os.path.relpath(p, REPO_ROOT) for p in sweeps],
                    "rungs": {r: c for r, c in RUNGS}, "paper_protocol": protocol, "ladder": ladder,
-                   "gains": gains, "seeds": seeds}, fh, indent=1)
+                   "gains": gains, "seeds": seeds, "paper_code": paper_code, "zero_force_rod": zero}, fh, indent=1)
     ladder_figure(ladder, os.path.join(out, "ladder.png"))
     with open(os.path.join(out, "paper_protocol.md"), "w") as fh:
         fh.write("# SAC by the paper's protocol, and the ladder of departures\n\n"
@@ -335,5 +423,18 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  + curves_table(ladder) + "\n\n"
                  "## Seeds\n\nThe paper's protocol with other training seeds (`--seed K --out-dir "
                  "reports/sac/paper_protocol_seedK`); validation as in the ladder, at the env steps each run used.\n\n"
-                 + (seeds_table(seeds) if seeds else "No cell has a second seed yet.") + "\n")
+                 + (seeds_table(seeds) if seeds else "No cell has a second seed yet.") + "\n\n"
+                 "## The paper's code beside the protocol\n\nTwo things the paper's code "
+                 "(jingxixu/rl-vs-control) did that the protocol above does not: its actuator gave the cart "
+                 "a fifth of the commanded impulse (TORQUE_CONTROL set once before 5 PyBullet sub-steps acts "
+                 "on the first; `--force-duty 0.2`, docs/rod.md), and it kept checkpoints every 10 episodes "
+                 "and evaluated those with the best running reward (mean of the last 100 training episodes; "
+                 "train_rl_sac.py, evaluate_best_models.py: the top 20); `--select-best K` keeps the top K, "
+                 "scores them and the last policy on the same 20 validation episodes and ships the best as "
+                 "`<policy>_bestK`. Rod, the paper's protocol otherwise; validation figures (20 episodes), "
+                 "not graph runs. A resumed run keeps checkpoints only from its resumption on. Doing nothing "
+                 f"(0 N every step) survives {zero['mean_reward']:.1f} (se {zero['stderr']:.1f}) steps on "
+                 "the rod in the same validation episodes, whatever the sensor and l0.\n\n"
+                 + (paper_code_table(paper_code) if paper_code else "No run on the paper's actuator or with "
+                    "the paper's selection yet.") + "\n")
     return path
