@@ -85,6 +85,15 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--delay", type=int, default=0, metavar="PERIODS",
                     help="the controller answers each frame this many control periods late (0 N before; "
                          "the controller node's `delay` parameter, recorded in the bag; default 0)")
+    ap.add_argument("--sac-recipe", choices=("shipped", "paper"), default="shipped",
+                    help="--controller sac: the shipped policy or the one trained by the paper's protocol "
+                         "(the sac node's `recipe`; default shipped)")
+    ap.add_argument("--sac-policy", default=None, metavar="ZIP",
+                    help="--controller sac: run this policy (scripts/train_sac.py's .zip; it must read what "
+                         "--sac-recipe's policies read) instead of the cell's")
+    ap.add_argument("--force-duty", type=float, default=1.0, metavar="D",
+                    help="share of each period the sim applies the force for, from its start: 1 holds it "
+                         "(default); 0.2 is the paper's code's actuator (the sim node's `force_duty`)")
     ap.add_argument("--live", action="store_true",
                     help="serve the running graph to Foxglove over WebSocket (ws://localhost:PORT, see "
                          "--live-port); the sim never waits for it")
@@ -120,6 +129,12 @@ def main(argv=None) -> int:
         ap.error(f"--lockstep-timeout must be > 0, got {a.lockstep_timeout}")
     if a.lockstep_timeout != 1.0 and a.mode != "lockstep":
         ap.error("--lockstep-timeout applies to --mode lockstep only")
+    if not 0.0 < a.force_duty <= 1.0:
+        ap.error(f"--force-duty must be in (0, 1], got {a.force_duty}")
+    if (a.sac_policy or a.sac_recipe != "shipped") and a.controller != "sac":
+        ap.error("--sac-recipe and --sac-policy apply to --controller sac only")
+    if a.sac_policy and not os.path.exists(a.sac_policy):
+        ap.error(f"--sac-policy: no such file {a.sac_policy}")
     if a.shared_domain and a.domain_id is None:
         ap.error("--shared-domain needs --domain-id")
     from cartpole_sim.runtime.domains import introspect_hint
@@ -132,8 +147,11 @@ def main(argv=None) -> int:
                      images=a.images, bag_chunk_size=a.bag_chunk_size, live=a.live,
                      live_port=a.live_port, live_image_rate_hz=a.live_image_rate,
                      controller_params={**({"method": a.hinf_method} if a.hinf_method else {}),
-                                        **({"delay": a.delay} if a.delay else {})},
-                     sim_params={"lockstep_timeout_s": a.lockstep_timeout} if a.mode == "lockstep" else {})
+                                        **({"delay": a.delay} if a.delay else {}),
+                                        **({"recipe": a.sac_recipe} if a.sac_recipe != "shipped" else {}),
+                                        **({"policy_path": os.path.abspath(a.sac_policy)} if a.sac_policy else {})},
+                     sim_params={**({"lockstep_timeout_s": a.lockstep_timeout} if a.mode == "lockstep" else {}),
+                                 **({"force_duty": a.force_duty} if a.force_duty != 1.0 else {})})
     if a.bag and os.path.exists(a.bag) and os.listdir(a.bag):
         ap.error(f"--bag {a.bag} exists and is not empty; choose a new name")
     if a.live:

@@ -251,6 +251,25 @@ def test_run_graph_refuses_bad_arguments():
     p = subprocess.run([sys.executable, RUN_GRAPH, "--fixation", "1.2"], capture_output=True,
                        text=True, timeout=60)
     assert p.returncode == 2 and "fixation" in p.stderr
+    for argv, says in ((["--force-duty", "0"], "--force-duty must be in (0, 1]"),
+                       (["--controller", "hinf", "--sac-recipe", "paper"], "apply to --controller sac only"),
+                       (["--controller", "sac", "--sac-policy", "/no/such.zip"], "no such file")):
+        p = subprocess.run([sys.executable, RUN_GRAPH] + argv, capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and says in p.stderr, (argv, p.stderr[-500:])
+
+
+def test_the_sim_node_applies_the_paper_codes_actuator_when_asked():
+    """--force-duty 0.2 reaches the sim node (its start-up line names it), and the LQR
+    designed for the held force, given a fifth of the impulse, no longer scores what it
+    scores with the force held (500 in the first episode from seed 3)."""
+    runs = {}
+    for duty in ("1", "0.2"):
+        p = subprocess.run([sys.executable, RUN_GRAPH, "--controller", "lqr", "--episodes", "1", "--seed", "3",
+                            "--force-duty", duty], capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr[-2000:]
+        assert f"force_duty={duty}" in p.stderr
+        runs[duty] = json.loads(p.stdout.strip().splitlines()[-1])["mean_reward"]
+    assert runs["1"] == 500.0 and runs["0.2"] != runs["1"], runs
 
 
 @pytest.mark.parametrize("controller, sensor, fixation", [

@@ -94,7 +94,7 @@ class SimNode(Node):
             "mode": ("lockstep", P.STRING), "fixation": (1.0, P.DOUBLE),
             "pole_model": ("point_mass", P.STRING), "seed": (0, P.INTEGER),
             "episodes": (0, P.INTEGER), "images": ("none", P.STRING),
-            "force_limit": (10.0, P.DOUBLE), "absurd_force": (1.0e4, P.DOUBLE),
+            "force_limit": (10.0, P.DOUBLE), "force_duty": (1.0, P.DOUBLE), "absurd_force": (1.0e4, P.DOUBLE),
             "substeps": (20, P.INTEGER), "lockstep_timeout_s": (1.0, P.DOUBLE),
             "startup_timeout_s": (60.0, P.DOUBLE), "depth_noise_std": (0.0, P.DOUBLE),
             "rgb_noise_std": (0.0, P.DOUBLE), "shadows": (False, P.BOOL),
@@ -115,7 +115,8 @@ class SimNode(Node):
             raise ValueError(f"parameter images must be one of {tuple(IMAGES)}, got {g('images')!r}")
         if g("pole_model") not in POLE_MODELS:
             raise ValueError(f"parameter pole_model must be one of {POLE_MODELS}, got {g('pole_model')!r}")
-        params = CartpoleParams(pole_model=g("pole_model"), force_limit_n=g("force_limit"))
+        params = CartpoleParams(pole_model=g("pole_model"), force_limit_n=g("force_limit"),
+                                force_duty=g("force_duty"))
         fixation = check_fixation(g("fixation"), params)
         camera = CameraConfig(depth_noise_std_m=g("depth_noise_std"), rgb_noise_std=g("rgb_noise_std"),
                               shadows=g("shadows"))
@@ -176,7 +177,8 @@ class SimNode(Node):
         if self.realtime is not None:
             self.rt_timer = self.create_timer(params.control_period_s, self.on_tick)
         self.get_logger().info(
-            f"mode={self.mode} fixation={fixation} pole={params.pole_model} images={g('images')} "
+            f"mode={self.mode} fixation={fixation} pole={params.pole_model} force_duty={params.force_duty:g} "
+            f"images={g('images')} "
             f"episodes={self.episodes_wanted or 'unlimited'}; waiting for {self.wait_for_controllers} "
             f"publisher(s) on {proto.FORCE_TOPIC}")
 
