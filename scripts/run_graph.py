@@ -184,10 +184,13 @@ def main(argv=None) -> int:
 
 
 def summary_line(result: dict) -> dict:
-    """The sim's summary as the last stdout line gives it: per-episode results left out, the
-    controller's counters flattened."""
+    """The sim's summary as the last stdout line gives it: per-episode results left out (their
+    standard error of the mean kept as "stderr"), the controller's counters flattened."""
+    import statistics
+
     result = dict(result)
-    result.pop("results", None)
+    steps = [r["steps"] for r in result.pop("results", None) or []]
+    result["stderr"] = statistics.stdev(steps) / len(steps) ** 0.5 if len(steps) > 1 else None
     stats = result.pop("controller_stats", {})
     result["controller_resets"] = stats.get("resets")
     for key in ("reset_races", "measurements_rejected", "events_rejected", "dropped_before_start"):

@@ -240,7 +240,7 @@ def test_run_graph_prints_json_last():
     assert p.returncode == 0, p.stderr
     result = json.loads(p.stdout.strip().splitlines()[-1])
     for key in ("episodes", "mean_reward", "success_rate", "steps", "steps_per_s", "wall_s",
-                "domain_id", "run_id", "foreign_total"):
+                "domain_id", "run_id", "foreign_total", "stderr"):
         assert key in result
     # without --domain-id: a free id, printed with the line that shows the graph from elsewhere
     assert f"ROS_DOMAIN_ID={result['domain_id']} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ros2 topic list" in p.stderr
