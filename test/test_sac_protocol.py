@@ -126,14 +126,18 @@ def test_paper_code_entries_pair_each_last_policy_with_its_selection(tmp_path):
                                      "chosen": {"episode": 4210, "env_steps": 130000, "running_reward": 38.2,
                                                 "evaluation": {"mean_reward": reward, "success_rate": 0.0}}}}, fh)
     _write(policy_stem("true", 1.0, cfg(0.2, act)), 60000, 500.0)
-    entries = sp.paper_code_entries(actuators)
+    graphs = tmp_path / "graph"  # run_graph.py's line for the selected policy, named for it
+    graphs.mkdir()
+    (graphs / (os.path.basename(stem) + "_best20.json")).write_text(
+        json.dumps({"mean_reward": 55.5, "success_rate": 0.0, "stderr": 2.25, "episodes": 100, "steps": 5550}))
+    entries = sp.paper_code_entries(actuators, str(graphs))
     assert [(e["l0"], e["actuator"]) for e in entries] == [(1.0, "paper's code"), (0.7, "held")]
     sel = entries[1]["selected"]
     assert (sel["k"], sel["mean_reward"], sel["last_same_episodes"]) == (20, 61.5, 35.0)
     table = sp.paper_code_table(entries)
-    assert ("| true | 0.7 | held | 300,000 | - | - | 36.0 (0.07) | 61.5 (0.00), episode 4,210 (running reward 38.2) "
-            "of 20 kept | 88.79 |") in table
-    assert "| true | 1.0 | paper's code | 60,000 | - | - | 500.0 (1.00) | - | 500.00 |" in table
+    assert ("| true | 0.7 | held | 300,000 | - | - | 36.0 (0.07) | - | 61.5 (0.00), episode 4,210 (running reward 38.2) "
+            "of 20 kept | 55.5 (2.2), 0.00 | 88.79 |") in table
+    assert "| true | 1.0 | paper's code | 60,000 | - | - | 500.0 (1.00) | - | - | - | 500.00 |" in table
 
 
 def test_the_report_holds_the_paper_code_section_and_the_zero_force_floor(tmp_path):

@@ -298,10 +298,24 @@ def seeds_table(entries: Sequence[dict]) -> str:
 PAPER_ACTUATOR_DIR = os.path.join(REPO_ROOT, "reports", "sac", "paper_actuator")
 PAPER_FORCE_DUTY = 0.2
 ACTUATORS = (("held", 1.0, POLICY_DIR), ("paper's code", PAPER_FORCE_DUTY, PAPER_ACTUATOR_DIR))
+# run_graph.py's JSON line of a policy run through the graph (100 episodes, seed 0 as the sweep's
+# cells), named for the policy: <policy file name without .zip>.json
+PAPER_CODE_GRAPH_DIR = os.path.join(REPO_ROOT, "reports", "sac", "paper_code_graph")
 
 
-def selected_record(stem: str) -> dict | None:
-    """The metadata of the run's selected policy (<stem>_bestK.json, the largest K), or None."""
+def graph_record(policy_zip: str, graph_dir: str = PAPER_CODE_GRAPH_DIR) -> dict | None:
+    """{mean_reward, success_rate, stderr, episodes} of the policy's graph run, or None."""
+    path = os.path.join(graph_dir, os.path.basename(policy_zip)[:-len(".zip")] + ".json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as fh:
+        line = json.load(fh)
+    return {k: line[k] for k in ("mean_reward", "success_rate", "stderr", "episodes")}
+
+
+def selected_record(stem: str) -> tuple[str, dict] | None:
+    """(path of the .zip, metadata) of the run's selected policy (<stem>_bestK, the largest K),
+    or None."""
     import glob
 
     paths = sorted(glob.glob(glob.escape(stem) + "_best*.json"),
@@ -309,10 +323,10 @@ def selected_record(stem: str) -> dict | None:
     if not paths:
         return None
     with open(paths[-1]) as fh:
-        return json.load(fh)
+        return paths[-1][:-len(".json")] + ".zip", json.load(fh)
 
 
-def paper_code_entries(actuators=ACTUATORS) -> list[dict]:
+def paper_code_entries(actuators=ACTUATORS, graph_dir: str = PAPER_CODE_GRAPH_DIR) -> list[dict]:
     """Per rod cell and actuator with a run on the paper's actuator or the paper's selection:
     the run's last policy and its selected one (validation, 20 episodes), env steps, episodes.
     A last policy is scored by its run's validation; the selection's figures (each candidate and
@@ -324,7 +338,8 @@ def paper_code_entries(actuators=ACTUATORS) -> list[dict]:
             for label, duty, directory in actuators:
                 config = TrainingConfig(**PAPER_RUNG, pole_model="uniform_rod", force_duty=duty, out_dir=directory)
                 stem = policy_stem(s, f, config)
-                rec, sel = policy_record(s, f, config), selected_record(stem)
+                rec, selected = policy_record(s, f, config), selected_record(stem)
+                sel = None if selected is None else selected[1]
                 if rec is None or (sel is None and duty == 1.0):
                     continue
                 trend = training_trend(stem)
@@ -333,6 +348,7 @@ def paper_code_entries(actuators=ACTUATORS) -> list[dict]:
                          "env_steps": rec["env_steps"], "training_episodes": None if trend is None else trend["episodes"],
                          "training_reward_last_10k": None if trend is None else trend["last"],
                          "last": {k: rec["evaluation"][k] for k in ("mean_reward", "success_rate")},
+                         "last_graph": graph_record(stem + ".zip", graph_dir),
                          "selected": None, "paper_mean_reward": None if ref is None else ref[0]}
                 if sel is not None:
                     chosen = sel["selection"]["chosen"]
@@ -341,15 +357,21 @@ def paper_code_entries(actuators=ACTUATORS) -> list[dict]:
                                          "running_reward": chosen.get("running_reward"),
                                          "mean_reward": chosen["evaluation"]["mean_reward"],
                                          "success_rate": chosen["evaluation"]["success_rate"],
-                                         "last_same_episodes": sel["selection"]["final"]["evaluation"]["mean_reward"]}
+                                         "last_same_episodes": sel["selection"]["final"]["evaluation"]["mean_reward"],
+                                         "graph": graph_record(selected[0], graph_dir)}
                 out.append(entry)
     return out
 
 
+def _graph(g: dict | None) -> str:
+    return "-" if g is None else f"{g['mean_reward']:.1f} ({g['stderr']:.1f}), {g['success_rate']:.2f}"
+
+
 def paper_code_table(entries: Sequence[dict]) -> str:
     lines = ["| sensor | l0 | actuator | env steps | training episodes | training reward, last 10k steps "
-             "| last policy: mean reward (success) | paper's selection: mean reward (success), chosen "
-             "| paper's SAC |", "|---|---|---|---|---|---|---|---|---|"]
+             "| last policy: validation mean reward (success) | graph: mean (se), success "
+             "| paper's selection: validation mean reward (success), chosen | graph: mean (se), success "
+             "| paper's SAC |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for e in entries:
         sel = e["selected"]
         chosen = "-" if sel is None else (
@@ -361,7 +383,8 @@ def paper_code_table(entries: Sequence[dict]) -> str:
         trend = "-" if e["training_reward_last_10k"] is None else f"{e['training_reward_last_10k']:.1f}"
         paper = "-" if e["paper_mean_reward"] is None else f"{e['paper_mean_reward']:.2f}"
         lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {e['actuator']} | {e['env_steps']:,} | {episodes} | {trend} "
-                     f"| {e['last']['mean_reward']:.1f} ({e['last']['success_rate']:.2f}) | {chosen} | {paper} |")
+                     f"| {e['last']['mean_reward']:.1f} ({e['last']['success_rate']:.2f}) | {_graph(e.get('last_graph'))} "
+                     f"| {chosen} | {_graph(None if sel is None else sel.get('graph'))} | {paper} |")
     return "\n".join(lines)
 
 
@@ -431,8 +454,13 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "and evaluated those with the best running reward (mean of the last 100 training episodes; "
                  "train_rl_sac.py, evaluate_best_models.py: the top 20); `--select-best K` keeps the top K, "
                  "scores them and the last policy on the same 20 validation episodes and ships the best as "
-                 "`<policy>_bestK`. Rod, the paper's protocol otherwise; validation figures (20 episodes), "
-                 "not graph runs. A resumed run keeps checkpoints only from its resumption on. Doing nothing "
+                 "`<policy>_bestK`. Rod, the paper's protocol otherwise. Validation figures are the "
+                 "training script's 20 episodes (the selection's are biased up: it picked the best of them); "
+                 "graph figures are 100 fresh episodes, seed 0 as the sweep's cells (`python "
+                 "scripts/run_graph.py --controller sac --sac-recipe paper --sac-policy <zip> --sensor <s> "
+                 "--fixation <l0> --pole-model uniform_rod [--force-duty 0.2] --episodes 100 --seed 0 --quiet "
+                 "> reports/sac/paper_code_graph/<policy>.json`). A resumed run keeps checkpoints only from "
+                 "its resumption on. Doing nothing "
                  f"(0 N every step) survives {zero['mean_reward']:.1f} (se {zero['stderr']:.1f}) steps on "
                  "the rod in the same validation episodes, whatever the sensor and l0.\n\n"
                  + (paper_code_table(paper_code) if paper_code else "No run on the paper's actuator or with "
