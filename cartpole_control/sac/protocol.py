@@ -414,6 +414,10 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
     gains = rung_gains(ladder)
     seeds = seed_entries()
     paper_code = paper_code_entries()
+    for e in paper_code:  # a held-actuator run's last policy is the protocol's: its graph figure is the sweep's
+        same = [p for p in protocol if (p["sensor"], p["l0"], p["plant"]) == (e["sensor"], e["l0"], e["plant"])]
+        if e["force_duty"] == 1.0 and e["last_graph"] is None and same:
+            e["last_graph"] = {k: same[0][k] for k in ("mean_reward", "success_rate", "stderr", "episodes")}
     zero = zero_force_baseline()
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "paper_protocol.json")
