@@ -419,12 +419,14 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
         if e["force_duty"] == 1.0 and e["last_graph"] is None and same:
             e["last_graph"] = {k: same[0][k] for k in ("mean_reward", "success_rate", "stderr", "episodes")}
     zero = zero_force_baseline()
+    zero_graph = graph_record("zero_rod.zip")  # run_graph.py --controller zero --pole-model uniform_rod --seed 0
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "paper_protocol.json")
     with open(path, "w") as fh:
         json.dump({"command": command, "sweeps": [os.path.relpath(p, REPO_ROOT) for p in sweeps],
                    "rungs": {r: c for r, c in RUNGS}, "paper_protocol": protocol, "ladder": ladder,
-                   "gains": gains, "seeds": seeds, "paper_code": paper_code, "zero_force_rod": zero}, fh, indent=1)
+                   "gains": gains, "seeds": seeds, "paper_code": paper_code, "zero_force_rod": zero,
+                   "zero_force_rod_graph": zero_graph}, fh, indent=1)
     ladder_figure(ladder, os.path.join(out, "ladder.png"))
     with open(os.path.join(out, "paper_protocol.md"), "w") as fh:
         fh.write("# SAC by the paper's protocol, and the ladder of departures\n\n"
@@ -466,7 +468,11 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "> reports/sac/paper_code_graph/<policy>.json`). A resumed run keeps checkpoints only from "
                  "its resumption on. Doing nothing "
                  f"(0 N every step) survives {zero['mean_reward']:.1f} (se {zero['stderr']:.1f}) steps on "
-                 "the rod in the same validation episodes, whatever the sensor and l0.\n\n"
+                 "the rod in the same validation episodes, whatever the sensor and l0"
+                 + ("" if zero_graph is None else f", and {zero_graph['mean_reward']:.1f} (se "
+                    f"{zero_graph['stderr']:.1f}) on the 100 graph episodes of seed 0 (`python scripts/run_graph.py "
+                    "--controller zero --pole-model uniform_rod --episodes 100 --seed 0 --quiet`, "
+                    "`reports/sac/paper_code_graph/zero_rod.json`)") + ".\n\n"
                  + (paper_code_table(paper_code) if paper_code else "No run on the paper's actuator or with "
                     "the paper's selection yet.") + "\n")
     return path
