@@ -338,6 +338,9 @@ def test_sac_report_tables_the_policies_and_the_distinct_runs(tmp_path):
     pol, abl = str(tmp_path / "pol"), str(tmp_path / "abl")
     write_policy_meta(pol, "sac_true_l0_0.90", "true", 0.9, "cmd a", stopped={"at_steps": 9000})
     write_policy_meta(pol, "sac_depth_l0_1.00", "depth", 1.0, "cmd b")
+    # beside the shipped ones: the paper's protocol and a run's selected policy, not tabled here
+    write_policy_meta(pol, "sac_true_l0_0.90_critic-z_raw_u0_rod", "true", 0.9, "cmd p")
+    write_policy_meta(pol, "sac_true_l0_0.90_critic-z_raw_u0_rod_best5", "true", 0.9, "cmd p")
     write_policy_meta(abl, "sac_true_l0_0.90_u10", "true", 0.9, "cmd a", stopped={"at_steps": 9000})  # = shipped
     write_policy_meta(abl, "sac_true_l0_0.90_raw", "true", 0.9, "cmd c", actor="orders 0-0")
     lines, rows = write_report(str(tmp_path / "out"), pol, abl)

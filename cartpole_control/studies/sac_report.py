@@ -17,8 +17,11 @@ from __future__ import annotations
 import glob
 import json
 import os
+import re
 
+from cartpole_sim.cells import FIXATIONS, SENSORS, sac_file
 from cartpole_sim.paper import paper_tab1
+from cartpole_sim.plant.model import POLE_MODELS
 
 from cartpole_control.sac import episode_log
 from cartpole_control.sac.policy import POLICY_DIR
@@ -54,9 +57,18 @@ def row_of(meta_path: str, paper: dict) -> dict:
             "_curve": (steps, rewards)}
 
 
-def rows_in(directory: str, paper: dict) -> list[dict]:
-    """row_of for every sac_*.json in `directory`, by file name."""
-    return [row_of(p, paper) for p in sorted(glob.glob(os.path.join(directory, "sac_*.json")))]
+def shipped_names() -> set[str]:
+    """The .json names of the shipped recipe's policies, every cell and plant (cells.sac_file)."""
+    return {os.path.splitext(sac_file(s, f, pm))[0] + ".json" for s in SENSORS for f in FIXATIONS
+            for pm in POLE_MODELS}
+
+
+def rows_in(directory: str, paper: dict, names: set[str] | None = None) -> list[dict]:
+    """row_of for every sac_*.json in `directory` (only those named in `names`, if given), by
+    file name; never a run's selected policy (<policy>_bestK.json, train_sac.py --select-best:
+    a checkpoint of the run beside it, which the SAC protocol report tables)."""
+    return [row_of(p, paper) for p in sorted(glob.glob(os.path.join(directory, "sac_*.json")))
+            if not re.search(r"_best\d+\.json$", p) and (names is None or os.path.basename(p) in names)]
 
 
 def shipped_table(shipped: list[dict]) -> list[str]:
@@ -144,7 +156,8 @@ def write_report(out_dir: str = REPORT_DIR, policy_dir: str = POLICY_DIR,
     rows (shipped by sensor and l0 descending, then the ablations by name), without "_curve".
     MissingPolicies if `policy_dir` holds no sac_*.json."""
     paper = paper_tab1()
-    shipped = rows_in(policy_dir, paper)
+    # the policy directory also holds the paper's protocol and the ladder (the SAC protocol report's)
+    shipped = rows_in(policy_dir, paper, shipped_names())
     if not shipped:
         raise MissingPolicies(f"no SAC policy metadata in {policy_dir}: train with scripts/train_sac.py")
     ablation = rows_in(ablation_dir, paper)
