@@ -21,6 +21,7 @@ reports/sac/paper_protocol.json with the schema of issue 39.
 """
 from __future__ import annotations
 
+import glob
 import json
 import os
 from collections.abc import Sequence
@@ -31,7 +32,8 @@ from cartpole_sim.result_store import REPO_ROOT
 
 from cartpole_control.sac import episode_log
 from cartpole_control.sac.policy import POLICY_DIR
-from cartpole_control.sac.training import TrainingConfig, policy_stem
+from cartpole_control.sac.training import TrainingConfig, Validation, policy_stem
+from cartpole_control.synthesis.zero import ZeroController
 
 RUNGS: tuple[tuple[str, dict], ...] = (
     ("paper", {"critic": "z", "actor_input": "raw", "forces": 0}),
@@ -316,8 +318,6 @@ def graph_record(policy_zip: str, graph_dir: str = PAPER_CODE_GRAPH_DIR) -> dict
 def selected_record(stem: str) -> tuple[str, dict] | None:
     """(path of the .zip, metadata) of the run's selected policy (<stem>_bestK, the largest K),
     or None."""
-    import glob
-
     paths = sorted(glob.glob(glob.escape(stem) + "_best*.json"),
                    key=lambda p: int(p[len(stem) + len("_best"):-len(".json")]))
     if not paths:
@@ -392,9 +392,6 @@ def zero_force_baseline(pole_model: str = "uniform_rod") -> dict:
     """0 N every step, scored by the training script's validation (20 episodes, seed 0's
     stream) on true z: how long the pole takes to fall unaided, the floor a policy that
     learned anything should clear (the same for every sensor and l0: nothing is observed)."""
-    from cartpole_control.sac.training import Validation
-    from cartpole_control.synthesis.zero import ZeroController
-
     with Validation("true", 1.0, pole_model) as validation:
         ev = validation(ZeroController())
     return {k: ev[k] for k in ("mean_reward", "success_rate", "stderr", "episodes")}
