@@ -115,7 +115,8 @@ def test_paper_code_entries_pair_each_last_policy_with_its_selection(tmp_path):
     """A held-actuator cell is listed only with a selection; a paper-actuator run always; the
     selected figures come from the largest K's <stem>_bestK.json."""
     held, act = str(tmp_path / "policies"), str(tmp_path / "actuator")
-    actuators = (("held", 1.0, held), ("paper's code", 0.2, act))
+    held1 = str(tmp_path / "seed1")
+    runs = (("held", 1.0, held, 0), ("held", 1.0, held1, 1), ("paper's code", 0.2, act, 0))
     cfg = lambda duty, d: sp.TrainingConfig(**sp.PAPER_RUNG, pole_model="uniform_rod", force_duty=duty, out_dir=d)  # noqa: E731
     _write(policy_stem("true", 0.9, cfg(1.0, held)), 60000, 250.0)  # no selection: not listed
     stem = policy_stem("true", 0.7, cfg(1.0, held))
@@ -130,14 +131,25 @@ def test_paper_code_entries_pair_each_last_policy_with_its_selection(tmp_path):
     graphs.mkdir()
     (graphs / (os.path.basename(stem) + "_best20.json")).write_text(
         json.dumps({"mean_reward": 55.5, "success_rate": 0.0, "stderr": 2.25, "episodes": 100, "steps": 5550}))
-    entries = sp.paper_code_entries(actuators, str(graphs))
-    assert [(e["l0"], e["actuator"]) for e in entries] == [(1.0, "paper's code"), (0.7, "held")]
-    sel = entries[1]["selected"]
+    stem1 = policy_stem("true", 1.0, cfg(1.0, held1))  # another seed's run, selected, same file names
+    _write(stem1, 100000, 400.0)
+    with open(f"{stem1}_best5.json", "w") as fh:
+        json.dump({"selection": {"candidates": [{}] * 5, "final": {"evaluation": {"mean_reward": 400.0}},
+                                 "chosen": {"episode": "final", "env_steps": 100000,
+                                            "evaluation": {"mean_reward": 400.0, "success_rate": 0.5}}}}, fh)
+    (graphs / "seed1").mkdir()  # its graph lines in seed1/: the names are seed 0's
+    (graphs / "seed1" / (os.path.basename(stem1) + ".json")).write_text(
+        json.dumps({"mean_reward": 410.0, "success_rate": 0.6, "stderr": 9.0, "episodes": 100, "steps": 41000}))
+    entries = sp.paper_code_entries(runs, str(graphs))
+    assert [(e["l0"], e["actuator"], e["seed"]) for e in entries] == [
+        (1.0, "held", 1), (1.0, "paper's code", 0), (0.7, "held", 0)]
+    assert entries[0]["last_graph"]["mean_reward"] == 410.0 and entries[0]["selected"]["graph"] is None
+    sel = entries[2]["selected"]
     assert (sel["k"], sel["mean_reward"], sel["last_same_episodes"]) == (20, 61.5, 35.0)
     table = sp.paper_code_table(entries)
-    assert ("| true | 0.7 | held | 300,000 | - | - | 36.0 (0.07) | - | 61.5 (0.00), episode 4,210 (running reward 38.2) "
+    assert ("| true | 0.7 | held | 0 | 300,000 | - | - | 36.0 (0.07) | - | 61.5 (0.00), episode 4,210 (running reward 38.2) "
             "of 20 kept | 55.5 (2.2), 0.00 | 88.79 |") in table
-    assert "| true | 1.0 | paper's code | 60,000 | - | - | 500.0 (1.00) | - | - | - | 500.00 |" in table
+    assert "| true | 1.0 | paper's code | 0 | 60,000 | - | - | 500.0 (1.00) | - | - | - | 500.00 |" in table
 
 
 def test_the_report_holds_the_paper_code_section_and_the_zero_force_floor(tmp_path):

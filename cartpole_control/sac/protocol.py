@@ -299,9 +299,13 @@ def seeds_table(entries: Sequence[dict]) -> str:
 # paper's actuator go to this directory, so the protocol's policies stay where the sweep reads them.
 PAPER_ACTUATOR_DIR = os.path.join(REPO_ROOT, "reports", "sac", "paper_actuator")
 PAPER_FORCE_DUTY = 0.2
-ACTUATORS = (("held", 1.0, POLICY_DIR), ("paper's code", PAPER_FORCE_DUTY, PAPER_ACTUATOR_DIR))
+# The runs beside the protocol: (actuator, force duty, policy directory, training seed). The
+# held actuator's seed 0 is the shipped paper-protocol policy; other seeds are SEED_POLICY_DIR's.
+PAPER_CODE_RUNS = (("held", 1.0, POLICY_DIR, 0), ("held", 1.0, SEED_POLICY_DIR.format(seed=1), 1),
+                   ("paper's code", PAPER_FORCE_DUTY, PAPER_ACTUATOR_DIR, 0))
 # run_graph.py's JSON line of a policy run through the graph (100 episodes, seed 0 as the sweep's
-# cells), named for the policy: <policy file name without .zip>.json
+# cells), named for the policy: <policy file name without .zip>.json, in seed<K>/ for a run of
+# training seed K > 0 (its policy files have seed 0's names)
 PAPER_CODE_GRAPH_DIR = os.path.join(REPO_ROOT, "reports", "sac", "paper_code_graph")
 
 
@@ -326,8 +330,8 @@ def selected_record(stem: str) -> tuple[str, dict] | None:
         return paths[-1][:-len(".json")] + ".zip", json.load(fh)
 
 
-def paper_code_entries(actuators=ACTUATORS, graph_dir: str = PAPER_CODE_GRAPH_DIR) -> list[dict]:
-    """Per rod cell and actuator with a run on the paper's actuator or the paper's selection:
+def paper_code_entries(runs=PAPER_CODE_RUNS, graph_dir: str = PAPER_CODE_GRAPH_DIR) -> list[dict]:
+    """Per rod cell and run (actuator, seed) with a run on the paper's actuator or the paper's selection:
     the run's last policy and its selected one (validation, 20 episodes), env steps, episodes.
     A last policy is scored by its run's validation; the selection's figures (each candidate and
     the last policy on the same 20 episodes) come from <stem>_bestK.json."""
@@ -335,7 +339,8 @@ def paper_code_entries(actuators=ACTUATORS, graph_dir: str = PAPER_CODE_GRAPH_DI
     out = []
     for s in SENSORS:
         for f in FIXATIONS:
-            for label, duty, directory in actuators:
+            for label, duty, directory, seed in runs:
+                graphs = graph_dir if seed == 0 else os.path.join(graph_dir, f"seed{seed}")
                 config = TrainingConfig(**PAPER_RUNG, pole_model="uniform_rod", force_duty=duty, out_dir=directory)
                 stem = policy_stem(s, f, config)
                 rec, selected = policy_record(s, f, config), selected_record(stem)
@@ -344,11 +349,11 @@ def paper_code_entries(actuators=ACTUATORS, graph_dir: str = PAPER_CODE_GRAPH_DI
                     continue
                 trend = training_trend(stem)
                 ref = paper.get((f, s, "sac"))
-                entry = {"sensor": s, "l0": f, "plant": "uniform_rod", "actuator": label, "force_duty": duty,
+                entry = {"sensor": s, "l0": f, "plant": "uniform_rod", "actuator": label, "force_duty": duty, "seed": seed,
                          "env_steps": rec["env_steps"], "training_episodes": None if trend is None else trend["episodes"],
                          "training_reward_last_10k": None if trend is None else trend["last"],
                          "last": {k: rec["evaluation"][k] for k in ("mean_reward", "success_rate")},
-                         "last_graph": graph_record(stem + ".zip", graph_dir),
+                         "last_graph": graph_record(stem + ".zip", graphs),
                          "selected": None, "paper_mean_reward": None if ref is None else ref[0]}
                 if sel is not None:
                     chosen = sel["selection"]["chosen"]
@@ -358,7 +363,7 @@ def paper_code_entries(actuators=ACTUATORS, graph_dir: str = PAPER_CODE_GRAPH_DI
                                          "mean_reward": chosen["evaluation"]["mean_reward"],
                                          "success_rate": chosen["evaluation"]["success_rate"],
                                          "last_same_episodes": sel["selection"]["final"]["evaluation"]["mean_reward"],
-                                         "graph": graph_record(selected[0], graph_dir)}
+                                         "graph": graph_record(selected[0], graphs)}
                 out.append(entry)
     return out
 
@@ -368,10 +373,10 @@ def _graph(g: dict | None) -> str:
 
 
 def paper_code_table(entries: Sequence[dict]) -> str:
-    lines = ["| sensor | l0 | actuator | env steps | training episodes | training reward, last 10k steps "
+    lines = ["| sensor | l0 | actuator | seed | env steps | training episodes | training reward, last 10k steps "
              "| last policy: validation mean reward (success) | graph: mean (se), success "
              "| paper's selection: validation mean reward (success), chosen | graph: mean (se), success "
-             "| paper's SAC |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| paper's SAC |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for e in entries:
         sel = e["selected"]
         chosen = "-" if sel is None else (
@@ -382,7 +387,7 @@ def paper_code_table(entries: Sequence[dict]) -> str:
         episodes = "-" if e["training_episodes"] is None else f"{e['training_episodes']:,}"
         trend = "-" if e["training_reward_last_10k"] is None else f"{e['training_reward_last_10k']:.1f}"
         paper = "-" if e["paper_mean_reward"] is None else f"{e['paper_mean_reward']:.2f}"
-        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {e['actuator']} | {e['env_steps']:,} | {episodes} | {trend} "
+        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {e['actuator']} | {e['seed']} | {e['env_steps']:,} | {episodes} | {trend} "
                      f"| {e['last']['mean_reward']:.1f} ({e['last']['success_rate']:.2f}) | {_graph(e.get('last_graph'))} "
                      f"| {chosen} | {_graph(None if sel is None else sel.get('graph'))} | {paper} |")
     return "\n".join(lines)
