@@ -13,6 +13,7 @@ changed. The study is cartpole_control/studies/conjecture.py.
 Examples:
   python scripts/conjecture.py                                   # 12 cells x 3 families
   python scripts/conjecture.py --cells rgb:1.0 rgb:0.8 --controllers mpc sac --episodes 10
+  python scripts/conjecture.py --cells rgb:0.8 --budget-cells rgb:0.8 --sac-snapshots runs/sac_snapshots/rgb_0.8/sac_rgb_l0_0.80_snapshots
 """
 from __future__ import annotations
 
@@ -47,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--budgets", type=int, nargs="+", default=[2_000, 5_000, 10_000, 15_000, 20_000],
                     metavar="SAMPLES", help="identification samples of the samples axis (default 2000 5000 10000 "
                                             "15000 20000)")
+    ap.add_argument("--sac-snapshots", nargs="*", default=[], metavar="DIR",
+                    help="SAC's side of the samples axis: <policy>_snapshots/ directories of training runs "
+                         "(scripts/train_sac.py --snapshot-every N), each snapshot measured on its run's cell "
+                         "(default: none)")
     ap.add_argument("--store", default=os.path.join(ROOT, "runs", "conjecture", "rows.jsonl"),
                     help="where rows are kept as they are done (default runs/conjecture/rows.jsonl)")
     ap.add_argument("--out", default=os.path.join(ROOT, "reports", "conjecture"), help="where the report goes")
@@ -75,7 +80,12 @@ def main(argv=None) -> int:
     angles = tuple(a.angles) if a.angles else ANGLES_DEG
     command = "python scripts/conjecture.py" + "".join(f" {shlex.quote(x)}" for x in (argv if argv is not None else sys.argv[1:]))
     todo = conjecture.applicable(cells, a.controllers, a.pole_model)
+    try:
+        snapshots = [conjecture_budgets.read_snapshots(d) for d in a.sac_snapshots]
+    except ValueError as e:
+        ap.error(f"--sac-snapshots: {e}")
     extra = len(a.budget_cells) * len(a.budgets) * len(conjecture_budgets.FAMILIES)
+    extra += sum(len(index["snapshots"]) for index in snapshots)
     with tqdm(total=(len(todo) + extra) * len(positions) * len(angles), desc="conjecture",
               unit="trial") as bar:
         rows = conjecture.rows(cells, a.controllers, a.pole_model, a.episodes, a.store, positions, angles,
@@ -90,6 +100,9 @@ def main(argv=None) -> int:
         except MissingData as e:
             print(f"conjecture: {e}; nothing was written", file=sys.stderr)
             return 2
+        for directory in a.sac_snapshots:
+            budget_rows += conjecture_budgets.sac_snapshot_rows(directory, a.episodes, a.store, positions, angles,
+                                                                progress=lambda: bar.update(1))
     conjecture_report.write(rows, a.out, command, budget_rows)
     print(conjecture_report.conclusion(rows, budget_rows))
     return 0

@@ -110,6 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "(mean of the last 100 training episodes, every 10 episodes; the paper's code: K = 20), "
                          "score them and the last policy on the same validation episodes, and ship the best "
                          "beside the last as <policy>_bestK (default 0: off)")
+    ap.add_argument("--snapshot-every", type=int, default=0, metavar="N",
+                    help="keep the policy every N env steps (kept across a resume) and ship them in "
+                         "<policy>_snapshots/ with an index.json: SAC's samples axis in scripts/conjecture.py "
+                         "--sac-snapshots (default 0: none)")
     ap.add_argument("--out-dir", default=POLICY_DIR,
                     help="where the policy, its metadata, log and curve go (default: the shipped ones); "
                          "an ablation's names end in _critic-z, _raw, _uK (K other than the sensor's "

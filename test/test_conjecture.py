@@ -104,3 +104,33 @@ def test_the_samples_axis_identifies_again_from_the_budget_and_holds_the_cells_w
     assert len(asked) == 5  # the second call came from the store (the budget_controller call above made the 5th)
     checks = conjecture_report.target_check([row("sac", sensor="true")], [])
     assert checks == []  # the target is checked on the RGB cells only
+
+
+def test_sacs_samples_axis_measures_each_snapshot_of_a_run_and_is_not_a_candidate(tmp_path, monkeypatch):
+    """A <policy>_snapshots/ directory (train_sac.py --snapshot-every): one row per snapshot, its
+    samples the env steps it had trained, kept in the store; the target check leaves SAC's
+    snapshots out (they are the other side of the axis) and the table names them."""
+    import shutil
+
+    from cartpole_control.sac.policy import POLICY_DIR
+
+    shots = tmp_path / "sac_true_l0_1.00_snapshots"
+    shots.mkdir()
+    shutil.copy(f"{POLICY_DIR}/sac_true_l0_1.00_critic-z_raw_u0.zip", shots / "steps_0010000.zip")  # two policies
+    shutil.copy(f"{POLICY_DIR}/sac_true_l0_1.00.zip", shots / "steps_0030000.zip")                # of the cell
+    (shots / "index.json").write_text(json.dumps({
+        "sensor": "true", "fixation": 1.0, "pole_model": "point_mass", "command": "cmd", "seed": 0,
+        "snapshots": [{"env_steps": 10000, "file": "steps_0010000.zip"}, {"env_steps": 30000, "file": "steps_0030000.zip"}]}))
+    store, grid = str(tmp_path / "rows.jsonl"), dict(positions_m=(0.0,), angles_deg=(0.0,))
+    rows = conjecture_budgets.sac_snapshot_rows(str(shots), episodes=2, store=store, **grid)
+    assert [(r["controller"], r["samples"], r["budget"]) for r in rows] == [("sac", 10000, 10000), ("sac", 30000, 30000)]
+    # the shipped policy balances from rest; the z-alone one (41.8 in the ladder) does not
+    assert rows[1]["roa"]["steps"][0][0] == 500 > rows[0]["roa"]["steps"][0][0] and "cmd" in rows[0]["data"]
+    monkeypatch.setattr(conjecture_budgets, "measure_controller", lambda *a, **k: (_ for _ in ()).throw(AssertionError))
+    assert conjecture_budgets.sac_snapshot_rows(str(shots), episodes=2, store=store, **grid) == rows
+    rgb = [{**r, "sensor": "rgb"} for r in rows]
+    assert conjecture_report.target_check([row("sac", samples=100_000)], rgb) == []
+    lines = conjecture_report.report_lines([row("sac", samples=100_000)], "cmd", rgb)
+    assert any(line.startswith("| rgb | 1.0 | SAC (snapshot) | 10,000 |") for line in lines)
+    with pytest.raises(ValueError, match="index.json"):
+        conjecture_budgets.read_snapshots(str(tmp_path))

@@ -208,7 +208,7 @@ def tiny_run(tmp_path_factory):
 
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("sac")
-    config = TrainingConfig(**TINY, out_dir=str(root / "policies"), data_dir=str(root / "data"))
+    config = TrainingConfig(**TINY, out_dir=str(root / "policies"), data_dir=str(root / "data"), snapshot_every=100)
     first = train_cell("true", 1.0, config, "first")
     log = os.path.join(run_dir("true", 1.0, config), "episodes.csv")
     before = log_rows(log)
@@ -216,7 +216,7 @@ def tiny_run(tmp_path_factory):
     for k in (1, 2):  # logged after the last checkpoint by a run that was then killed
         episode_log.append_episode(log, n + k, 200 + 20 * k, 999.0, 1e6)
     second = train_cell("true", 1.0, TrainingConfig(**{**TINY, "steps": 300}, out_dir=config.out_dir,
-                                                    data_dir=config.data_dir), "second")
+                                                    data_dir=config.data_dir, snapshot_every=100), "second")
     return types.SimpleNamespace(config=config, first=first, second=second, before=before, log=log)
 
 
@@ -230,6 +230,22 @@ def test_resume_truncates_the_log_to_the_checkpoint_and_continues(tiny_run):
     assert tiny_run.first["env_steps"] == 200 and tiny_run.second["env_steps"] == 300
     assert tiny_run.second["episodes"] == len(after)
     assert tiny_run.second["wall_s"] > tiny_run.first["wall_s"]  # the resumed run's time included
+
+
+def test_snapshots_are_kept_across_the_resume_and_shipped_with_their_index(tiny_run):
+    """snapshot_every = 100: the first run's snapshots at 100 and 200 env steps survive its
+    resume, the second adds 300; all three ship in <policy>_snapshots/ with index.json, each a
+    policy the controller node can load, the last one the trained model's (one update before)."""
+    stem = policy_stem("true", 1.0, tiny_run.config)
+    index = json.load(open(os.path.join(stem + "_snapshots", "index.json")))
+    assert [s["env_steps"] for s in index["snapshots"]] == [100, 200, 300]
+    assert (index["sensor"], index["fixation"], index["command"], index["seed"]) == ("true", 1.0, "second", 0)
+    policies = [SacController.load(os.path.join(stem + "_snapshots", s["file"])) for s in index["snapshots"]]
+    weights = [np.concatenate([w.detach().numpy().ravel() for w in p.model.actor.parameters()]) for p in policies]
+    assert all(not np.array_equal(a, b) for a, b in ((weights[0], weights[1]), (weights[1], weights[2])))
+    assert TrainingConfig(snapshot_every=100).variant() == TrainingConfig().variant()
+    with pytest.raises(ValueError, match="snapshot-every"):
+        TrainingConfig(snapshot_every=-1)
 
 
 def test_the_shipped_files_and_metadata(tiny_run):

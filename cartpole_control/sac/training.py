@@ -12,6 +12,9 @@ the z history, the critics on the sim's state) on the cell's z_history_env.WithS
 - Early stopping (``Progress``): whenever the last 20 training episodes average at least
   ``eval_trigger`` (at most once per 20 episodes), the deterministic policy is evaluated
   (``Validation``); at a mean reward >= STOP_AT (490) training stops.
+- Snapshots (``snapshot_every`` > 0): the policy every that many env steps, kept in the run's
+  ``snapshots/`` across a resume and shipped beside the policy in ``<policy>_snapshots/`` with
+  an index.json: the samples axis of the conjecture study (studies/conjecture_budgets.py).
 - Shipping: the policy goes to ``out_dir/sac_<sensor>_l0_<l0><variant>.zip`` with its ``.json``
   metadata (``policy_metadata``), the episode log (``_episodes.csv``) and the learning curve
   (``.png``).
@@ -92,6 +95,7 @@ class TrainingConfig:
     pole_model: str = DEFAULT_POLE_MODEL
     force_duty: float = 1.0  # share of each period the force acts (CartpoleParams; 0.2: the paper's code)
     select_best: int = 0  # K > 0: keep the top K checkpoints by running reward, ship the best (best_checkpoints.py)
+    snapshot_every: int = 0  # N > 0: keep the policy every N env steps, shipped in <policy>_snapshots/
     out_dir: str = POLICY_DIR  # where the policy, its metadata, log and curve go
     data_dir: str = DATA_DIR  # where each run's checkpoints and episode log go
 
@@ -109,6 +113,8 @@ class TrainingConfig:
         check_pole_model(self.pole_model)
         if self.select_best < 0:
             raise ValueError("--select-best must be >= 0")
+        if self.snapshot_every < 0:
+            raise ValueError("--snapshot-every must be >= 0 env steps")
         if not 0.0 < self.force_duty <= 1.0:
             raise ValueError(f"--force-duty must be in (0, 1], got {self.force_duty!r}")
         if self.feature_window and not ORDER < self.feature_window <= HISTORY // 2:
@@ -236,15 +242,17 @@ class Progress(BaseCallback):
     append it to the log; if should_validate, call `evaluate_fn(model)` and stop training when
     its mean_reward >= STOP_AT (``stopped_early``: at_steps, episodes, evaluation). Every
     `checkpoint_every` env steps and at the end: checkpoint. Training also stops at
-    `max_episodes` episodes."""
+    `max_episodes` episodes. Every `snapshot_every` env steps (if > 0) the model also goes to
+    snapshot_path(cell_dir, steps)."""
 
     def __init__(self, cell_dir: str, total: int, max_episodes: int, checkpoint_every: int,
                  evaluate_fn: Callable[[SAC], dict], resumed_at: int = 0, eval_trigger: float = 450.0,
-                 keep_best: int = 0) -> None:
+                 keep_best: int = 0, snapshot_every: int = 0) -> None:
         super().__init__()
         self.eval_trigger = eval_trigger
         self.cell_dir, self.total, self.max_episodes = cell_dir, total, max_episodes
         self.checkpoint_every, self.evaluate_fn = checkpoint_every, evaluate_fn
+        self.snapshot_every = snapshot_every
         self.csv_path = os.path.join(cell_dir, "episodes.csv")
         self.rewards: list[float] = episode_log.truncate_log(self.csv_path, resumed_at)
         # the paper's selection: the top keep_best checkpoints by running reward (none if 0)
@@ -269,6 +277,8 @@ class Progress(BaseCallback):
                 return False
         if self.model.num_timesteps % self.checkpoint_every == 0:
             self.checkpoint()
+        if self.snapshot_every and self.model.num_timesteps % self.snapshot_every == 0:
+            self.model.save(snapshot_path(self.cell_dir, self.model.num_timesteps))
         return len(self.rewards) < self.max_episodes
 
     def episode_end(self, reward: float) -> bool:
@@ -299,6 +309,30 @@ class Progress(BaseCallback):
     def _on_training_end(self) -> None:
         self.checkpoint()
         self.bar.close()
+
+
+def snapshot_path(cell_dir: str, env_steps: int) -> str:
+    """Where a run keeps its policy snapshot at `env_steps`: cell_dir/snapshots/steps_<N>.zip."""
+    return os.path.join(cell_dir, "snapshots", f"steps_{env_steps:07d}.zip")
+
+
+def ship_snapshots(cell_dir: str, stem: str, meta: dict, upto: int) -> str:
+    """Copy the run's snapshots taken by `upto` env steps to <stem>_snapshots/ with index.json
+    (the cell, the run's command and seed, and per snapshot its env_steps and file); returns the
+    directory. A snapshot of a checkpoint's future that a resume dropped is left out."""
+    out = stem + "_snapshots"
+    os.makedirs(out, exist_ok=True)
+    src = os.path.join(cell_dir, "snapshots")
+    shots = []
+    for name in sorted(os.listdir(src)) if os.path.isdir(src) else []:
+        steps = int(name[len("steps_"):-len(".zip")])
+        if steps <= upto:
+            shutil.copy(os.path.join(src, name), os.path.join(out, name))
+            shots.append({"env_steps": steps, "file": name})
+    index = {k: meta[k] for k in ("sensor", "fixation", "pole_model", "command", "seed") if k in meta}
+    with open(os.path.join(out, "index.json"), "w") as f:
+        json.dump({**index, "snapshots": shots}, f, indent=1)
+    return out
 
 
 def plot_curve(csv_path: str, png: str, title: str) -> None:
@@ -346,6 +380,7 @@ def load_or_create_model(sensor: str, z_env: ZHistoryEnv, env: WithState, cell_d
     for old in CHECKPOINT_FILES:
         if os.path.exists(os.path.join(cell_dir, old)):
             os.remove(os.path.join(cell_dir, old))
+    shutil.rmtree(os.path.join(cell_dir, "snapshots"), ignore_errors=True)  # the old run's, not this one's
     order = ORDER if config.actor_input == "differences" else 0
     histories = random_force_histories(z_env, config.scale_steps, config.seed + SCALE_SEED_OFFSET)
     scales = feature_scales(histories, order, config.feature_window)
@@ -397,7 +432,7 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
         validation = Validation(sensor, fixation_m, config.pole_model, config.seed, estimator=z_env.estimator,
                                 delay=config.delay, force_duty=config.force_duty)
         cb = Progress(cell_dir, config.steps, config.max_episodes, config.checkpoint_every, validation,
-                      model.num_timesteps, config.eval_trigger, config.select_best)
+                      model.num_timesteps, config.eval_trigger, config.select_best, config.snapshot_every)
         remaining = config.steps - model.num_timesteps
         if remaining > 0 and len(cb.rewards) < config.max_episodes:
             model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
@@ -415,6 +450,8 @@ def train_cell(sensor: str, fixation_m: float, config: TrainingConfig, command: 
         shutil.copy(cb.csv_path, stem + "_episodes.csv")
         if cb.best is not None:
             ship_selected(cb.best, stem, meta, validation, model)
+        if config.snapshot_every:
+            ship_snapshots(cell_dir, stem, meta, model.num_timesteps)
     finally:
         env.close()
         if validation is not None:

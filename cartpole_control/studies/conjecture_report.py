@@ -34,7 +34,8 @@ def target_check(rows: list[dict], budget_rows: list[dict] = ()) -> list[dict]:
     for sensor, l0 in TARGET_CELLS:
         cell = _cell(rows, sensor, l0)
         sac = cell.get("sac")
-        fewer = [r for r in budget_rows if r["sensor"] == sensor and abs(r["l0"] - l0) < 1e-9]
+        fewer = [r for r in budget_rows if r["sensor"] == sensor and abs(r["l0"] - l0) < 1e-9
+                 and r["controller"] in MODEL_BASED]  # SAC's snapshots are the other side of the axis
         for r in [cell.get(fam) for fam in MODEL_BASED] + fewer:
             if sac is None or r is None:
                 continue
@@ -52,6 +53,8 @@ def target_check(rows: list[dict], budget_rows: list[dict] = ()) -> list[dict]:
 
 
 def _name(c: dict) -> str:
+    if c.get("budget") is not None and c["controller"] == "sac":
+        return f"SAC after {c['samples']:,} env steps"
     return LABEL[c["controller"]] + ("" if c.get("budget") is None else f" identified from {c['samples']:,} samples")
 
 
@@ -113,13 +116,16 @@ def report_lines(rows: list[dict], command: str, budget_rows: list[dict] = ()) -
         lines += ["", "## The samples axis", "",
                   "The model-based families identified again from fewer of the cell's own samples (the `orders` "
                   "pipeline, dataset 0), with the cell's shipped MPC weights held (studies/conjecture_budgets.py), "
-                  "measured as above; SAC's row is its shipped policy. The budgets draw from the bags this "
+                  "measured as above. SAC's rows, where there are any, are the policy snapshots of one training "
+                  "run of the cell's shipped recipe (`train_sac.py --snapshot-every N`), their samples the env "
+                  "steps trained. The budgets draw from the bags this "
                   "run read; where those were recorded again, the row at the shipped controller's budget is "
                   "another identification than the shipped file's and need not equal its row.", "",
                   "| sensor | l0 | controller | samples | mean reward (se) | success | max angle [deg] | area |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in sorted(budget_rows, key=lambda r: (r["sensor"], -r["l0"], r["controller"], r["samples"])):
-            lines.append(f"| {r['sensor']} | {r['l0']:.1f} | {LABEL[r['controller']]} | {r['samples']:,} | "
+            name = "SAC (snapshot)" if r["controller"] == "sac" else LABEL[r["controller"]]
+            lines.append(f"| {r['sensor']} | {r['l0']:.1f} | {name} | {r['samples']:,} | "
                          f"{r['mean_reward']:.1f} ({r['stderr']:.1f}) | {r['success_rate']:.2f} | "
                          f"{r['roa_max_angle_deg']:.0f} | {r['roa_area']:.2f} |")
     pairs = [(c["mpc"], c["mpc_true_model"]) for c in (_cell(rows, s, l0) for s, l0 in
