@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from cartpole_control.evaluation.region_of_attraction import ANGLES_DEG, POSITIONS_M
-    from cartpole_control.studies import conjecture, conjecture_budgets, conjecture_report
+    from cartpole_control.studies import conjecture, conjecture_budgets, conjecture_report, sac_snapshots
     from cartpole_control.sysid.cell_data import MissingData
 
     cells = a.cells or [(s, f) for f in cell_names.FIXATIONS for s in cell_names.SENSORS]
@@ -81,7 +81,7 @@ def main(argv=None) -> int:
     command = "python scripts/conjecture.py" + "".join(f" {shlex.quote(x)}" for x in (argv if argv is not None else sys.argv[1:]))
     todo = conjecture.applicable(cells, a.controllers, a.pole_model)
     try:
-        snapshots = [conjecture_budgets.read_snapshots(d) for d in a.sac_snapshots]
+        snapshots = [sac_snapshots.read_snapshots(d) for d in a.sac_snapshots]
     except ValueError as e:
         ap.error(f"--sac-snapshots: {e}")
     extra = len(a.budget_cells) * len(a.budgets) * len(conjecture_budgets.FAMILIES)
@@ -101,7 +101,7 @@ def main(argv=None) -> int:
             print(f"conjecture: {e}; nothing was written", file=sys.stderr)
             return 2
         for directory in a.sac_snapshots:
-            budget_rows += conjecture_budgets.sac_snapshot_rows(directory, a.episodes, a.store, positions, angles,
+            budget_rows += sac_snapshots.sac_snapshot_rows(directory, a.episodes, a.store, positions, angles,
                                                                 progress=lambda: bar.update(1))
     conjecture_report.write(rows, a.out, command, budget_rows)
     print(conjecture_report.conclusion(rows, budget_rows))

@@ -5,7 +5,7 @@ import numpy as np
 
 import pytest
 
-from cartpole_control.studies import conjecture, conjecture_budgets, conjecture_report
+from cartpole_control.studies import conjecture, conjecture_budgets, conjecture_report, sac_snapshots
 from cartpole_control.synthesis.limits import discrete_plant
 from cartpole_control.sysid.cell_data import CellData
 from cartpole_control.sysid.linear_model import LinearModel
@@ -122,15 +122,15 @@ def test_sacs_samples_axis_measures_each_snapshot_of_a_run_and_is_not_a_candidat
         "sensor": "true", "fixation": 1.0, "pole_model": "point_mass", "command": "cmd", "seed": 0,
         "snapshots": [{"env_steps": 10000, "file": "steps_0010000.zip"}, {"env_steps": 30000, "file": "steps_0030000.zip"}]}))
     store, grid = str(tmp_path / "rows.jsonl"), dict(positions_m=(0.0,), angles_deg=(0.0,))
-    rows = conjecture_budgets.sac_snapshot_rows(str(shots), episodes=2, store=store, **grid)
+    rows = sac_snapshots.sac_snapshot_rows(str(shots), episodes=2, store=store, **grid)
     assert [(r["controller"], r["samples"], r["budget"]) for r in rows] == [("sac", 10000, 10000), ("sac", 30000, 30000)]
     # the shipped policy balances from rest; the z-alone one (41.8 in the ladder) does not
     assert rows[1]["roa"]["steps"][0][0] == 500 > rows[0]["roa"]["steps"][0][0] and "cmd" in rows[0]["data"]
-    monkeypatch.setattr(conjecture_budgets, "measure_controller", lambda *a, **k: (_ for _ in ()).throw(AssertionError))
-    assert conjecture_budgets.sac_snapshot_rows(str(shots), episodes=2, store=store, **grid) == rows
+    monkeypatch.setattr(sac_snapshots, "measure_controller", lambda *a, **k: (_ for _ in ()).throw(AssertionError))
+    assert sac_snapshots.sac_snapshot_rows(str(shots), episodes=2, store=store, **grid) == rows
     rgb = [{**r, "sensor": "rgb"} for r in rows]
     assert conjecture_report.target_check([row("sac", samples=100_000)], rgb) == []
     lines = conjecture_report.report_lines([row("sac", samples=100_000)], "cmd", rgb)
     assert any(line.startswith("| rgb | 1.0 | SAC (snapshot) | 10,000 |") for line in lines)
     with pytest.raises(ValueError, match="index.json"):
-        conjecture_budgets.read_snapshots(str(tmp_path))
+        sac_snapshots.read_snapshots(str(tmp_path))
