@@ -134,3 +134,23 @@ def test_sacs_samples_axis_measures_each_snapshot_of_a_run_and_is_not_a_candidat
     assert any(line.startswith("| rgb | 1.0 | SAC (snapshot) | 10,000 |") for line in lines)
     with pytest.raises(ValueError, match="index.json"):
         sac_snapshots.read_snapshots(str(tmp_path))
+
+
+def test_the_report_tables_realtime_runs_against_the_target(tmp_path):
+    """realtime/<controller>_<sensor>_l0_<l0>.json (run_graph.py's line): met only with 10,000
+    steps or more and no missed period; lockstep lines are not realtime runs."""
+    (tmp_path / "realtime").mkdir()
+    base = {"mode": "realtime", "late_commands": 3, "achieved_rate_hz": 49.99, "scheduler": "SCHED_FIFO",
+            "latency_ms": {"p50": 2.5, "p99": 3.5, "max": 19.6}, "step_lag_ms": {"p99": 0.2, "max": 22.3},
+            "mean_reward": 300.0, "episodes": 40}
+    for name, steps, missed in (("mpc_rgb_l0_0.80", 12923, 1), ("scheduled_rgb_l0_0.80", 15795, 0),
+                                ("scheduled_rgb_l0_1.00", 9000, 0)):
+        (tmp_path / "realtime" / f"{name}.json").write_text(json.dumps({**base, "steps": steps, "missed_periods": missed}))
+    (tmp_path / "realtime" / "mpc_true_l0_1.00.json").write_text(json.dumps({**base, "mode": "lockstep", "steps": 1,
+                                                                            "missed_periods": 0}))
+    conjecture_report.write([row("sac", samples=100_000), row("mpc")], str(tmp_path), "cmd")
+    d = json.loads((tmp_path / "conjecture.json").read_text())
+    assert [(r["controller"], r["l0"], r["met"]) for r in d["realtime"]] == [
+        ("mpc", 0.8, False), ("scheduled", 0.8, True), ("scheduled", 1.0, False)]
+    md = (tmp_path / "conjecture.md").read_text()
+    assert "| MPC | rgb | 0.8 | SCHED_FIFO | 12,923 | 1 | 3 | 49.99 | 2.50 / 3.50 / 19.6 | 0.20 / 22.3 | missed |" in md

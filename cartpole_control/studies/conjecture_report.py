@@ -4,10 +4,13 @@ conjecture.json is {"command", "cells": [{"sensor", "l0", "controller", "samples
 "mean_reward", "success_rate", "roa_max_angle_deg", "roa_area", ...}]} with the rows of
 studies/conjecture.py; conjecture.md states the target of the issue, checked on the rows, and
 the table; conjecture.png draws reward and region of attraction against samples, one marker
-per family and one colour per observation.
+per family and one colour per observation. Where realtime/ holds run_graph.py's JSON lines of
+the new families in realtime mode (<controller>_<sensor>_l0_<l0>.json), the report tables them
+against the issue's target: the 20 ms period held, no missed period over 10,000 steps.
 """
 from __future__ import annotations
 
+import glob
 import json
 import os
 
@@ -154,6 +157,48 @@ def report_lines(rows: list[dict], command: str, budget_rows: list[dict] = ()) -
     return lines
 
 
+REALTIME_STEPS = 10_000  # the issue's target: no missed period over this many realtime steps
+
+
+def realtime_runs(directory: str) -> list[dict]:
+    """run_graph.py's JSON lines in `directory` (<controller>_<sensor>_l0_<l0>.json, realtime mode),
+    each with the controller its name gives and whether it meets the target."""
+    out = []
+    for path in sorted(glob.glob(os.path.join(directory, "*.json"))):
+        controller, sensor, _, l0 = os.path.basename(path)[:-len(".json")].rsplit("_", 3)
+        with open(path) as f:
+            line = json.load(f)
+        if line.get("mode") != "realtime":
+            continue
+        out.append({"controller": controller, "sensor": sensor, "l0": float(l0), "steps": line["steps"],
+                    "missed_periods": line["missed_periods"], "late_commands": line["late_commands"],
+                    "achieved_rate_hz": line["achieved_rate_hz"], "latency_ms": line["latency_ms"],
+                    "step_lag_ms": line["step_lag_ms"], "scheduler": line["scheduler"],
+                    "mean_reward": line["mean_reward"], "episodes": line["episodes"],
+                    "met": line["steps"] >= REALTIME_STEPS and line["missed_periods"] == 0})
+    return out
+
+
+def realtime_lines(runs: list[dict]) -> list[str]:
+    lines = ["", "## Realtime (issue 35's target: the 20 ms period, no missed period over "
+             f"{REALTIME_STEPS:,} steps)", "",
+             "`python scripts/run_graph.py --controller <c> --sensor <s> --fixation <l0> --mode realtime "
+             "--rt-priority 50 --episodes 40 --seed 0`: the sim steps on a 50 Hz wall clock and holds the "
+             "latest force; a missed period is a step taken over a period late, a late command a frame "
+             "whose force did not arrive within its period. What else ran on the machine is in the "
+             "closing notes, not here.", "",
+             "| controller | sensor | l0 | scheduler | steps | missed periods | late commands | rate [Hz] | "
+             "frame-to-force p50 / p99 / max [ms] | step lag p99 / max [ms] | target |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in runs:
+        lat, lag = r["latency_ms"], r["step_lag_ms"]
+        lines.append(f"| {LABEL.get(r['controller'], r['controller'])} | {r['sensor']} | {r['l0']:.1f} | "
+                     f"{r['scheduler']} | {r['steps']:,} | {r['missed_periods']} | {r['late_commands']} | "
+                     f"{r['achieved_rate_hz']:.2f} | {lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.1f} | "
+                     f"{lag['p99']:.2f} / {lag['max']:.1f} | {'met' if r['met'] else 'missed'} |")
+    return lines
+
+
 def figure(rows: list[dict], path: str, budget_rows: list[dict] = ()) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -187,14 +232,15 @@ def figure(rows: list[dict], path: str, budget_rows: list[dict] = ()) -> None:
 
 def write(rows: list[dict], out_dir: str, command: str, budget_rows: list[dict] = ()) -> None:
     os.makedirs(out_dir, exist_ok=True)
+    realtime = realtime_runs(os.path.join(out_dir, "realtime"))
     keep = ("sensor", "l0", "plant", "controller", "file", "samples", "data", "mean_reward", "success_rate",
             "stderr", "episodes", "seed", "roa_max_angle_deg", "roa_area", "roa_area_m_deg", "roa")
     with open(os.path.join(out_dir, "conjecture.json"), "w") as f:
         json.dump({"command": command, "cells": [{k: r[k] for k in keep} for r in rows],
                    "samples_axis": [{k: v for k, v in r.items() if k != "roa"} for r in budget_rows],
-                   "target": target_check(rows, budget_rows)}, f, indent=1)
+                   "target": target_check(rows, budget_rows), "realtime": realtime}, f, indent=1)
     with open(os.path.join(out_dir, "conjecture.md"), "w") as f:
-        f.write("\n".join(report_lines(rows, command, budget_rows)))
+        f.write("\n".join(report_lines(rows, command, budget_rows) + (realtime_lines(realtime) if realtime else [])))
     if rows:
         figure(rows, os.path.join(out_dir, "conjecture.png"), budget_rows)
 
