@@ -2,6 +2,8 @@
 import json
 import os
 
+import pytest
+
 from cartpole_control.sac import episode_log
 from cartpole_control.sac import protocol as sp
 from cartpole_control.sac.training import policy_stem
@@ -162,3 +164,35 @@ def test_the_report_holds_the_paper_code_section_and_the_zero_force_floor(tmp_pa
     assert isinstance(saved["paper_code"], list)
     text = (tmp_path / "paper_protocol.md").read_text()
     assert "## The paper's code beside the protocol" in text and f"survives {zero['mean_reward']:.1f}" in text
+
+
+def test_the_target_takes_each_rod_cells_best_run_and_says_whether_it_was_still_learning(tmp_path):
+    """Per rod cell: the best graph figure among seed 0's sweep figure and the runs beside the
+    protocol (held actuator only), met at or above the paper within 2 se; a missed cell's reason
+    comes from that run's training log (last fifth against the fifth before)."""
+    shipped, seeds = str(tmp_path / "policies"), str(tmp_path / "seed{seed}")
+    cfg = lambda d: sp.TrainingConfig(**sp.PAPER_RUNG, pole_model="uniform_rod", out_dir=d)  # noqa: E731
+    for directory, rewards in ((shipped, [100, 200, 300, 350, 360, 400, 430, 440, 470, 480]),
+                               (seeds.format(seed=1), [100, 300, 400, 480, 470, 480, 475, 480, 470, 465])):
+        log = policy_stem("true", 1.0, cfg(directory)) + "_episodes.csv"
+        os.makedirs(os.path.dirname(log), exist_ok=True)
+        for i, r in enumerate(rewards):  # one episode ending in each 10k block
+            episode_log.append_episode(log, i + 1, 10_000 * i + 5_000, float(r), 1.0)
+    protocol = [{"sensor": "true", "l0": 1.0, "plant": "uniform_rod", "env_steps": 100_000, "mean_reward": 450.0,
+                 "stderr": 6.0, "success_rate": 0.5, "paper_mean_reward": 500.0},
+                {"sensor": "true", "l0": 1.0, "plant": "point_mass", "env_steps": 1, "mean_reward": 1.0,
+                 "stderr": 1.0, "success_rate": 0.0, "paper_mean_reward": 500.0}]  # not a rod cell
+    graph = lambda m, se: {"mean_reward": m, "stderr": se, "success_rate": 0.9, "episodes": 100}  # noqa: E731
+    paper_code = [{"sensor": "true", "l0": 1.0, "force_duty": 1.0, "seed": 1, "env_steps": 150_000,
+                   "last_graph": graph(495.0, 1.5), "selected": {"graph": graph(494.0, 1.0)}},
+                  {"sensor": "true", "l0": 1.0, "force_duty": 0.2, "seed": 0, "env_steps": 60_000,
+                   "last_graph": graph(499.0, 1.0), "selected": None}]  # another actuator: not the target's
+    (e,) = sp.target_entries(protocol, paper_code, shipped, seeds)
+    assert (e["seed"], e["policy"], e["mean_reward"], e["met"]) == (1, "last policy", 495.0, False)
+    assert e["gap_se"] == pytest.approx(5.0 / 1.5)
+    assert e["trend"] == {"blocks": 2, "before": 477.5, "last": 467.5, "rising": False}
+    protocol[0]["mean_reward"] = 497.0  # seed 0's own figure now best, within 2 se of 500
+    (e,) = sp.target_entries(protocol, paper_code, shipped, seeds)
+    assert (e["seed"], e["met"]) == (0, True) and e["trend"]["rising"]
+    table = sp.target_table([e])
+    assert "| true | 1.0 | 497.0 (6.0), 0.50 | seed 0, last policy, 100,000 env steps | 500.00 | yes |" in table

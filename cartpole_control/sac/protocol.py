@@ -26,6 +26,8 @@ import json
 import os
 from collections.abc import Sequence
 
+import numpy as np
+
 from cartpole_sim.cells import FIXATIONS, PLANT_LABEL, SENSORS
 from cartpole_sim.paper import paper_tab1
 from cartpole_sim.result_store import REPO_ROOT
@@ -402,6 +404,66 @@ def zero_force_baseline(pole_model: str = "uniform_rod") -> dict:
     return {k: ev[k] for k in ("mean_reward", "success_rate", "stderr", "episodes")}
 
 
+RISING = 1.02  # "still rising": the last fifth of a run's training reward over the fifth before, at least this ratio
+
+
+def run_trend(stem: str, window: int = TREND_STEPS) -> dict | None:
+    """The mean training reward of the last fifth of a run's env steps (10k blocks, at least one)
+    against the fifth before, and whether it was still rising (ratio >= RISING) when the run
+    stopped; None without a log of at least two blocks."""
+    curve = [c for c in (training_curve(stem, window) or []) if c is not None]
+    k = max(1, len(curve) // 5)
+    if len(curve) < 2 * k:
+        return None
+    before, last = float(np.mean(curve[-2 * k:-k])), float(np.mean(curve[-k:]))
+    return {"blocks": k, "before": round(before, 1), "last": round(last, 1), "rising": last >= RISING * before}
+
+
+def target_entries(protocol: Sequence[dict], paper_code: Sequence[dict], policy_dir: str = POLICY_DIR,
+                   seed_dir: str = SEED_POLICY_DIR) -> list[dict]:
+    """Issue 39's target per rod cell: the best graph figure among its runs on the held
+    actuator (seed 0's last policy from the sweep; every run's last and selected policy beside
+    the protocol), whether it is at or above the paper's SAC within 2 standard errors, and, if not,
+    whether that run's training reward was still rising when its budget ran out (run_trend)."""
+    out = []
+    for p in protocol:
+        if p["plant"] != "uniform_rod" or p["paper_mean_reward"] is None:
+            continue
+        runs = [(0, "last policy", {k: p[k] for k in ("mean_reward", "stderr", "success_rate")}, p["env_steps"])]
+        for e in paper_code:
+            if (e["sensor"], e["l0"]) != (p["sensor"], p["l0"]) or e["force_duty"] != 1.0:
+                continue
+            if e["seed"] != 0 and e.get("last_graph"):
+                runs.append((e["seed"], "last policy", e["last_graph"], e["env_steps"]))
+            if e["selected"] and e["selected"].get("graph"):
+                runs.append((e["seed"], "the paper's selection", e["selected"]["graph"], e["env_steps"]))
+        seed, policy, g, steps = max(runs, key=lambda r: r[2]["mean_reward"])
+        directory = policy_dir if seed == 0 else seed_dir.format(seed=seed)
+        stem = policy_stem(p["sensor"], p["l0"], TrainingConfig(**PAPER_RUNG, pole_model="uniform_rod", out_dir=directory))
+        met = g["mean_reward"] + 2 * g["stderr"] >= p["paper_mean_reward"]
+        out.append({"sensor": p["sensor"], "l0": p["l0"], "seed": seed, "policy": policy, "env_steps": steps,
+                    "mean_reward": g["mean_reward"], "stderr": g["stderr"], "success_rate": g["success_rate"],
+                    "paper_mean_reward": p["paper_mean_reward"], "met": bool(met),
+                    "gap_se": None if g["stderr"] <= 0 else (p["paper_mean_reward"] - g["mean_reward"]) / g["stderr"],
+                    "trend": run_trend(stem)})
+    return out
+
+
+def target_table(entries: Sequence[dict]) -> str:
+    lines = ["| sensor | l0 | best graph figure: mean (se), success | run | paper's SAC | within 2 se | "
+             "training reward, fifth before / last fifth of the run | reason |", "|---|---|---|---|---|---|---|---|"]
+    for e in entries:
+        t = e["trend"]
+        trend = "-" if t is None else f"{t['before']:.1f} / {t['last']:.1f}"
+        reason = "-" if e["met"] else ("no log" if t is None else
+                                       "budget: still rising" if t["rising"] else "level: not budget alone")
+        lines.append(f"| {e['sensor']} | {e['l0']:.1f} | {e['mean_reward']:.1f} ({e['stderr']:.1f}), "
+                     f"{e['success_rate']:.2f} | seed {e['seed']}, {e['policy']}, {e['env_steps']:,} env steps | "
+                     f"{e['paper_mean_reward']:.2f} | "
+                     + ("yes" if e["met"] else f"no ({e['gap_se']:.1f} se short)") + f" | {trend} | {reason} |")
+    return "\n".join(lines)
+
+
 def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: Sequence[str] = (),
                  command: str = "python scripts/sac_protocol_report.py") -> str:
     """reports/sac/paper_protocol.{json,md} from the policies' metadata and the given sweep
@@ -420,6 +482,7 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
         same = [p for p in protocol if (p["sensor"], p["l0"], p["plant"]) == (e["sensor"], e["l0"], e["plant"])]
         if e["force_duty"] == 1.0 and e["last_graph"] is None and same:
             e["last_graph"] = {k: same[0][k] for k in ("mean_reward", "success_rate", "stderr", "episodes")}
+    target = target_entries(protocol, paper_code)
     zero = zero_force_baseline()
     zero_graph = graph_record("zero_rod.zip")  # run_graph.py --controller zero --pole-model uniform_rod --seed 0
     os.makedirs(out, exist_ok=True)
@@ -427,7 +490,7 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
     with open(path, "w") as fh:
         json.dump({"command": command, "sweeps": [os.path.relpath(p, REPO_ROOT) for p in sweeps],
                    "rungs": {r: c for r, c in RUNGS}, "paper_protocol": protocol, "ladder": ladder,
-                   "gains": gains, "seeds": seeds, "paper_code": paper_code, "zero_force_rod": zero,
+                   "gains": gains, "seeds": seeds, "paper_code": paper_code, "target": target, "zero_force_rod": zero,
                    "zero_force_rod_graph": zero_graph}, fh, indent=1)
     ladder_figure(ladder, os.path.join(out, "ladder.png"))
     with open(os.path.join(out, "paper_protocol.md"), "w") as fh:
@@ -437,7 +500,14 @@ def write_report(out: str = os.path.join(REPO_ROOT, "reports", "sac"), sweeps: S
                  "trained on the cell's own perception with the paper's reward and episode rules "
                  "(`scripts/train_sac.py --critic z --actor-input raw --forces 0`); each policy ran 100 "
                  "episodes through the ROS graph (`scripts/sweep.py --sac-recipe paper`).\n\n"
-                 + protocol_table(protocol) + "\n\n## The ladder\n\nOne departure added per column, "
+                 + protocol_table(protocol) + "\n\n## The target on the rod (issue 39)\n\nEvery rod cell at or "
+                 "above the paper's SAC within 2 standard errors, or the measured reason: per cell the best "
+                 "graph figure (100 episodes, seed 0) of its runs on the held actuator (seed 0's last policy, "
+                 "the sweep's; every run's last and selected policy of the section on the paper's code "
+                 f"below), and whether that run was still learning when it stopped: the mean training reward "
+                 f"of the last fifth of its env steps against the fifth before (10,000-step blocks), 'still "
+                 f"rising' at a ratio of {RISING:.2f} or more.\n\n" + target_table(target)
+                 + "\n\n## The ladder\n\nOne departure added per column, "
                  "left to right, from the paper's recipe to the shipped one; mean reward (success "
                  "rate) of the deterministic "
                  "validation (20 episodes, the training script's) at the env steps the run used. '-': "
