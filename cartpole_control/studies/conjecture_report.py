@@ -121,7 +121,8 @@ def report_lines(rows: list[dict], command: str, budget_rows: list[dict] = ()) -
                   "pipeline, dataset 0), with the cell's shipped MPC weights held (studies/conjecture_budgets.py), "
                   "measured as above. SAC's rows, where there are any, are the policy snapshots of one training "
                   "run of the cell's shipped recipe (`train_sac.py --snapshot-every N`), their samples the env "
-                  "steps trained. The budgets draw from the bags this "
+                  "steps trained; that run is a new draw of the recipe, not the shipped policy's own run, so "
+                  "its last snapshot need not score as the shipped row does. The budgets draw from the bags this "
                   "run read; where those were recorded again, the row at the shipped controller's budget is "
                   "another identification than the shipped file's and need not equal its row.", "",
                   "| sensor | l0 | controller | samples | mean reward (se) | success | max angle [deg] | area |",
