@@ -14,7 +14,7 @@ the z history, the critics on the sim's state) on the cell's z_history_env.WithS
   (``Validation``); at a mean reward >= STOP_AT (490) training stops.
 - Snapshots (``snapshot_every`` > 0): the policy every that many env steps, kept in the run's
   ``snapshots/`` across a resume and shipped beside the policy in ``<policy>_snapshots/`` with
-  an index.json: the samples axis of the conjecture study (studies/conjecture_budgets.py).
+  an index.json: SAC's side of the conjecture study's samples axis (studies/sac_snapshots.py).
 - Shipping: the policy goes to ``out_dir/sac_<sensor>_l0_<l0><variant>.zip`` with its ``.json``
   metadata (``policy_metadata``), the episode log (``_episodes.csv``) and the learning curve
   (``.png``).
@@ -321,7 +321,8 @@ def ship_snapshots(cell_dir: str, stem: str, meta: dict, upto: int) -> str:
     (the cell, the run's command and seed, and per snapshot its env_steps and file); returns the
     directory. A snapshot of a checkpoint's future that a resume dropped is left out."""
     out = stem + "_snapshots"
-    os.makedirs(out, exist_ok=True)
+    shutil.rmtree(out, ignore_errors=True)  # an earlier shipping's files are not this run's
+    os.makedirs(out)
     src = os.path.join(cell_dir, "snapshots")
     shots = []
     for name in sorted(os.listdir(src)) if os.path.isdir(src) else []:
